@@ -1,0 +1,1 @@
+"""evolution: collisional cascade of asteroid size distributions using the qdstar laws."""

@@ -1,0 +1,114 @@
+"""Read the paper's tables from ``data/`` (the single place where the constants are typed).
+
+All values are CGS: lengths cm, masses g, times s, energies erg, stresses dyn/cm^2,
+velocities cm/s.  Each CSV file begins with ``#`` comment lines (source, units) followed by
+a header row; see ``data/README.md``.
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, fields
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+__all__ = [
+    "data_path",
+    "read_table",
+    "Material",
+    "material",
+    "material_names",
+]
+
+
+def data_path(name: str) -> Path:
+    """Absolute path of a file shipped in ``data/`` (works from a checkout and from a wheel)."""
+    p = resources.files("qdstar").joinpath("data", name)
+    path = Path(str(p))
+    if not path.exists():
+        raise FileNotFoundError(f"data file {name!r} not found at {path}")
+    return path
+
+
+@lru_cache(maxsize=None)
+def read_table(name: str) -> tuple[dict, ...]:
+    """Rows of a ``data/`` CSV table as dicts; numeric fields are floats, empty fields None."""
+    rows = []
+    with open(data_path(name), newline="") as fh:
+        lines = [ln for ln in fh if not ln.lstrip().startswith("#") and ln.strip()]
+    for rec in csv.DictReader(lines):
+        row = {}
+        for k, v in rec.items():
+            v = v.strip()
+            if v == "":
+                row[k] = None
+                continue
+            try:
+                row[k] = float(v)
+            except ValueError:
+                row[k] = v
+        rows.append(row)
+    return tuple(rows)
+
+
+@dataclass(frozen=True)
+class Material:
+    """Material constants of Tables I and II (CGS).
+
+    rho0 g/cm^3; A, B, shear_modulus, yield_strength dyn/cm^2; E0, E_iv, E_cv, melt_energy erg/g;
+    weibull_k cm^-3; a, b, alpha, beta, weibull_m dimensionless.
+    """
+
+    name: str
+    rho0: float
+    A: float
+    B: float
+    E0: float
+    E_iv: float
+    E_cv: float
+    a: float
+    b: float
+    alpha: float
+    beta: float
+    shear_modulus: float
+    yield_strength: float
+    melt_energy: float
+    weibull_k: float
+    weibull_m: float
+
+    @property
+    def young_modulus(self) -> float:
+        """Young's modulus E = 9 A mu / (3 A + mu) (dyn/cm^2), A the Tillotson bulk modulus."""
+        return 9.0 * self.A * self.shear_modulus / (3.0 * self.A + self.shear_modulus)
+
+    @property
+    def longitudinal_sound_speed(self) -> float:
+        """c_l = sqrt((A + 4 mu / 3) / rho0) in cm/s."""
+        return ((self.A + 4.0 * self.shear_modulus / 3.0) / self.rho0) ** 0.5
+
+    @property
+    def bulk_sound_speed(self) -> float:
+        """sqrt(A / rho0) in cm/s."""
+        return (self.A / self.rho0) ** 0.5
+
+
+def material_names() -> tuple[str, ...]:
+    """Names of the materials that have both Table I and Table II entries."""
+    t1 = {r["material"] for r in read_table("table1_material_constants.csv")}
+    t2 = {r["material"] for r in read_table("table2_tillotson.csv")}
+    return tuple(sorted(t1 & t2))
+
+
+@lru_cache(maxsize=None)
+def material(name: str) -> Material:
+    """The :class:`Material` called ``name`` (case-insensitive); ValueError lists the known ones."""
+    key = str(name).strip().lower()
+    t1 = {r["material"]: r for r in read_table("table1_material_constants.csv")}
+    t2 = {r["material"]: r for r in read_table("table2_tillotson.csv")}
+    if key not in t1 or key not in t2:
+        raise ValueError(
+            f"material={name!r} is unknown; known materials: {', '.join(material_names())}"
+        )
+    merged = {**t2[key], **t1[key]}
+    kw = {f.name: merged[f.name] for f in fields(Material) if f.name != "name"}
+    return Material(name=key, **kw)

@@ -1,0 +1,1 @@
+"""sph: smoothed-particle hydrodynamics for brittle solids (Benz & Asphaug 1994, 1995, 1999)."""
