@@ -1,0 +1,273 @@
+"""From a campaign's ``results.nc`` to thresholds, laws and FIT.nc (the work of ``qdstar fit``).
+
+Steps, for each (material, velocity):
+
+1. per (radius, angle) group of >= 3 runs: the parabola of Section 4.1
+   (:func:`qdstar.parabola.fit_threshold`): Q_D*(alpha, R), its uncertainty, M_lif*/M_pb;
+2. per radius: the Shoemaker mean (Eqs. 4-5, :mod:`qdstar.shoemaker`) over the angles whose
+   Q_D* is finite, with the propagated error sqrt(sum w_i^2 sigma_i^2);
+3. the Eq. 6 fit (:func:`qdstar.fitting.fit_threshold_law`) of the means vs radius, weighted by
+   their errors when all are finite (unweighted otherwise), with R_weak (Eq. 7);
+4. the Eq. 8 slope s (:func:`qdstar.remnant.fit_slope`) from all runs, Q normalised by their
+   group's Q_D*;
+5. the ejection-speed fits of Section 4.4 (:func:`qdstar.remnant.fit_ejection_speed`).
+
+The target density of Eq. 6 is taken from the runs: median of M_pb / (4/3 pi R_pb^3).
+
+The FIT Dataset has flat dimensions ``threshold`` (one entry per group), ``mean`` (one per
+(material, velocity, radius)), ``law`` (one per (material, velocity)), ``ejection`` (one per
+(material, velocity, radius) with an ejection fit) and ``param`` x ``param2`` for the covariance
+of (ln Q0, ln B, a, b).  Every variable has ``units`` and ``long_name``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import xarray as xr
+
+from .fitting import PARAMS, LawFit, fit_threshold_law
+from .parabola import ThresholdFit, fit_threshold
+from .remnant import fit_ejection_speed, fit_slope
+from .results import GROUP, group_indices, validate
+from .shoemaker import shoemaker_weights
+
+__all__ = ["CampaignFit", "fit_campaign", "format_tables"]
+
+
+@dataclass
+class CampaignFit:
+    """Everything ``qdstar fit`` computes; ``dataset`` is FIT.nc, ``messages`` the warnings."""
+
+    dataset: xr.Dataset
+    thresholds: list = field(default_factory=list)   # (key, ThresholdFit)
+    laws: dict = field(default_factory=dict)         # (material, velocity) -> LawFit
+    slopes: dict = field(default_factory=dict)       # (material, velocity) -> SlopeFit
+    ejection: dict = field(default_factory=dict)     # (material, velocity) -> Dataset
+    messages: list = field(default_factory=list)
+
+
+def _attrs(units, long_name):
+    return {"units": units, "long_name": long_name}
+
+
+def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float | None = 0.05,
+                 bootstrap: int = 0, seed: int = 0, absolute_sigma: bool = False,
+                 check: bool = True) -> CampaignFit:
+    """Analyse a results Dataset (see module docstring).
+
+    method : Shoemaker rule ("paper", "normalised", "extend").
+    f_sigma : assumed 1-sigma error of each run's M_lr/M_pb for the parabola's Q_D* error (None:
+        estimated from the residuals where a group has > 3 runs, else NaN, and the Eq. 6 fit is
+        then unweighted).
+    bootstrap, seed, absolute_sigma : passed to :func:`qdstar.fitting.fit_threshold_law`.
+    check : run :func:`qdstar.results.validate` first and raise ValueError (one line, all problems
+        joined by "; ") if it reports anything.
+    """
+    if check:
+        problems = validate(results)
+        if problems:
+            raise ValueError("; ".join(problems))
+    mt = results["target_mass"].values
+    f_all = results["largest_remnant_mass"].values / mt
+    lif_all = results["largest_intact_fragment_mass"].values / mt
+    q_all = results["Q"].values
+    out = CampaignFit(dataset=xr.Dataset())
+    qstar_run = np.full(q_all.size, math.nan)
+    rows = []
+    for key, idx in group_indices(results, GROUP):
+        mat, vel, rad, ang = key
+        label = f"{mat} {float(vel) / 1e5:g} km/s R={float(rad):g} cm angle={float(ang):g} deg"
+        fit = fit_threshold(q_all[idx], f_all[idx], lif_all[idx], f_sigma=f_sigma, label=label, warn=False)
+        out.thresholds.append((key, fit))
+        out.messages.extend(fit.messages)
+        qstar_run[idx] = fit.q_dstar
+        rows.append((key, fit))
+
+    # --- per (material, velocity, radius): Shoemaker mean -----------------------------------
+    means = []
+    laws_keys = []
+    for key, fit in rows:
+        mv = (key[0], float(key[1]))
+        if mv not in laws_keys:
+            laws_keys.append(mv)
+    for mv in laws_keys:
+        radii = sorted({float(k[2]) for k, _ in rows if (k[0], float(k[1])) == mv})
+        for R in radii:
+            sel = [(float(k[3]), fit) for k, fit in rows
+                   if (k[0], float(k[1])) == mv and float(k[2]) == R and np.isfinite(fit.q_dstar)]
+            sel.sort()
+            if not sel:
+                out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s R={R:g} cm: no finite Q_D*, radius skipped")
+                continue
+            ang = np.array([a for a, _ in sel])
+            q = np.array([fit.q_dstar for _, fit in sel])
+            sq = np.array([fit.q_dstar_sigma for _, fit in sel])
+            lif = np.array([fit.m_lif_star for _, fit in sel])
+            w = shoemaker_weights(ang, method)
+            qbar = float(w @ q)
+            sbar = float(math.sqrt(np.sum(w**2 * sq**2)))
+            lbar = float(w @ lif)
+            means.append((mv, R, qbar, sbar, lbar, len(sel), ",".join(f"{a:g}" for a in ang)))
+
+    # --- per (material, velocity): Eq. 6, s, ejection ---------------------------------------
+    runs_mv = {}
+    mats = results["material"].values.astype(str)
+    vels = results["velocity"].values
+    for mv in laws_keys:
+        runs_mv[mv] = np.flatnonzero((mats == mv[0]) & (np.abs(vels - mv[1]) <= 1e-6 * mv[1]))
+    for mv in laws_keys:
+        idx = runs_mv[mv]
+        rho = float(np.median(mt[idx] / (4.0 / 3.0 * math.pi * results["target_radius"].values[idx] ** 3)))
+        m = [x for x in means if x[0] == mv]
+        r = np.array([x[1] for x in m])
+        qb = np.array([x[2] for x in m])
+        sb = np.array([x[3] for x in m])
+        try:
+            sl = fit_slope(q_all[idx] / qstar_run[idx], f_all[idx])
+        except ValueError as exc:
+            sl = {"s": math.nan, "s_sigma": math.nan, "n": 0, "rms": math.nan}
+            out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: Eq. 8 slope not fitted ({exc})")
+        out.slopes[mv] = sl
+        if r.size < 4:
+            out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: only {r.size} radii, Eq. 6 needs >= 4; not fitted")
+        else:
+            sig = sb if np.all(np.isfinite(sb) & (sb > 0)) else None
+            out.laws[mv] = fit_threshold_law(r, qb, rho=rho, sigma=sig, absolute_sigma=absolute_sigma,
+                                             bootstrap=bootstrap, seed=seed, material=mv[0], velocity=mv[1],
+                                             s=sl["s"] if np.isfinite(sl["s"]) else None)
+        out.ejection[mv] = fit_ejection_speed(results["target_radius"].values[idx], f_all[idx],
+                                              results["largest_remnant_speed"].values[idx], mt[idx])
+    out.dataset = _to_dataset(results, out, means, laws_keys, method, f_sigma)
+    return out
+
+
+def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma) -> xr.Dataset:
+    th = out.thresholds
+    A = _attrs
+    v = {
+        "threshold_material": ("threshold", np.array([k[0] for k, _ in th], dtype=object), A("1", "target material")),
+        "threshold_velocity": ("threshold", np.array([float(k[1]) for k, _ in th]), A("cm s-1", "impact speed")),
+        "threshold_radius": ("threshold", np.array([float(k[2]) for k, _ in th]), A("cm", "target radius R_pb")),
+        "threshold_angle": ("threshold", np.array([float(k[3]) for k, _ in th]),
+                            A("degree", "impact angle from the surface normal")),
+        "q_dstar": ("threshold", np.array([f.q_dstar for _, f in th]),
+                    A("erg g-1", "Q_D* of the group: root of the parabola f(Q) = 0.5 (Section 4.1)")),
+        "q_dstar_sigma": ("threshold", np.array([f.q_dstar_sigma for _, f in th]),
+                          A("erg g-1", "1-sigma error of Q_D* propagated from f_sigma")),
+        "q_dstar_model_sigma": ("threshold", np.array([f.q_dstar_model_sigma for _, f in th]),
+                                A("erg g-1", "|Q_D*(parabola) - Q_D*(straight line)|")),
+        "m_lif_star": ("threshold", np.array([f.m_lif_star for _, f in th]),
+                       A("1", "M_lif*/M_pb: parabola of M_lif/M_pb at Q_D* (Section 4.3)")),
+        "parabola_a": ("threshold", np.array([f.coeffs[0] for _, f in th]), A("g2 erg-2", "a of f = a Q^2 + b Q + c")),
+        "parabola_b": ("threshold", np.array([f.coeffs[1] for _, f in th]), A("g erg-1", "b of f = a Q^2 + b Q + c")),
+        "parabola_c": ("threshold", np.array([f.coeffs[2] for _, f in th]), A("1", "c of f = a Q^2 + b Q + c")),
+        "bracketed": ("threshold", np.array([int(f.bracketed) for _, f in th], dtype=np.int8),
+                      A("1", "1 if the runs bracket f = 0.5")),
+        "root_in_range": ("threshold", np.array([int(f.root_in_range) for _, f in th], dtype=np.int8),
+                          A("1", "1 if the root lies inside the runs' Q range")),
+        "status": ("threshold", np.array([f.status for _, f in th], dtype=object),
+                   A("1", "ok or the flags of the parabola fit")),
+        "n_runs": ("threshold", np.array([f.n_runs for _, f in th], dtype=np.int64), A("1", "runs in the group")),
+    }
+    v.update({
+        "mean_material": ("mean", np.array([m[0][0] for m in means], dtype=object), A("1", "target material")),
+        "mean_velocity": ("mean", np.array([m[0][1] for m in means]), A("cm s-1", "impact speed")),
+        "mean_radius": ("mean", np.array([m[1] for m in means]), A("cm", "target radius R_pb")),
+        "qbar_dstar": ("mean", np.array([m[2] for m in means]),
+                       A("erg g-1", f"Shoemaker-mean threshold Qbar_D* (Eq. 5, method {method})")),
+        "qbar_dstar_sigma": ("mean", np.array([m[3] for m in means]), A("erg g-1", "1-sigma error of Qbar_D*")),
+        "mbar_lif_star": ("mean", np.array([m[4] for m in means]), A("1", "Shoemaker mean of M_lif*/M_pb")),
+        "n_angles": ("mean", np.array([m[5] for m in means], dtype=np.int64), A("1", "angles in the mean")),
+        "angles_used": ("mean", np.array([m[6] for m in means], dtype=object), A("degree", "angles in the mean")),
+    })
+    lk = [mv for mv in laws_keys]
+
+    def lawvar(fn, units, long_name, dtype=float):
+        vals = []
+        for mv in lk:
+            lf = out.laws.get(mv)
+            vals.append(fn(lf, mv) if lf is not None else math.nan)
+        return ("law", np.array(vals, dtype=dtype), A(units, long_name))
+
+    u = lambda name: (lambda lf, mv: lf.law.uncertainties[name])  # noqa: E731
+    v.update({
+        "law_material": ("law", np.array([mv[0] for mv in lk], dtype=object), A("1", "target material")),
+        "law_velocity": ("law", np.array([mv[1] for mv in lk]), A("cm s-1", "impact speed")),
+        "Q0": lawvar(lambda lf, mv: lf.law.Q0, "erg g-1", "Q0 of Eq. 6 (R in cm)"),
+        "Q0_sigma": lawvar(u("Q0"), "erg g-1", "1-sigma error of Q0"),
+        "ln_Q0_sigma": lawvar(u("ln_Q0"), "1", "1-sigma error of ln Q0"),
+        "B": lawvar(lambda lf, mv: lf.law.B, "erg cm3 g-2", "B of Eq. 6"),
+        "B_sigma": lawvar(u("B"), "erg cm3 g-2", "1-sigma error of B"),
+        "ln_B_sigma": lawvar(u("ln_B"), "1", "1-sigma error of ln B"),
+        "a": lawvar(lambda lf, mv: lf.law.a, "1", "strength exponent a of Eq. 6"),
+        "a_sigma": lawvar(u("a"), "1", "1-sigma error of a"),
+        "b": lawvar(lambda lf, mv: lf.law.b, "1", "gravity exponent b of Eq. 6"),
+        "b_sigma": lawvar(u("b"), "1", "1-sigma error of b"),
+        "rho": lawvar(lambda lf, mv: lf.law.rho, "g cm-3", "target density in Eq. 6 (from the runs)"),
+        "r_weak": lawvar(lambda lf, mv: lf.r_weak, "cm", "radius of the weakest body, Eq. 7"),
+        "r_weak_sigma": lawvar(lambda lf, mv: lf.r_weak_sigma, "cm", "1-sigma error of r_weak"),
+        "chi2": lawvar(lambda lf, mv: lf.chi2, "1", "weighted chi-square of the Eq. 6 fit in ln Q"),
+        "dof": lawvar(lambda lf, mv: lf.dof, "1", "degrees of freedom of the Eq. 6 fit"),
+        "s": ("law", np.array([out.slopes[mv]["s"] for mv in lk]), A("1", "slope s of Eq. 8 fitted to the runs")),
+        "s_sigma": ("law", np.array([out.slopes[mv]["s_sigma"] for mv in lk]), A("1", "1-sigma error of s")),
+        "u0": ("law", np.array([float(out.ejection[mv]["u0"]) for mv in lk]),
+               A("1", "intercept of v_lr/v_esc = u0 + u1 M_lr/M_pb (R_pb >= 1 km)")),
+        "u1": ("law", np.array([float(out.ejection[mv]["u1"]) for mv in lk]),
+               A("1", "slope of v_lr/v_esc = u0 + u1 M_lr/M_pb (R_pb >= 1 km)")),
+    })
+    if any(lf.bootstrap is not None for lf in out.laws.values()):
+        v["r_weak_sigma_bootstrap"] = lawvar(
+            lambda lf, mv: lf.bootstrap["r_weak_std"] if lf.bootstrap else math.nan, "cm",
+            "bootstrap 1-sigma error of r_weak")
+    cov = np.full((len(lk), 4, 4), math.nan)
+    for i, mv in enumerate(lk):
+        if mv in out.laws:
+            cov[i] = out.laws[mv].cov
+    v["covariance"] = (("law", "param", "param2"), cov, A("1", "covariance of (ln Q0, ln B, a, b)"))
+    ej = [(mv, e) for mv in lk for e in [out.ejection[mv]]]
+    v.update({
+        "ejection_material": ("ejection", np.array([mv[0] for mv, e in ej for _ in e.radius.values], dtype=object),
+                              A("1", "target material")),
+        "ejection_velocity": ("ejection", np.array([mv[1] for mv, e in ej for _ in e.radius.values]),
+                              A("cm s-1", "impact speed")),
+        "ejection_radius": ("ejection", np.concatenate([e.radius.values for _, e in ej]) if ej else np.zeros(0),
+                            A("cm", "target radius R_pb")),
+    })
+    for name in ("v0", "v1", "v0_sigma", "v1_sigma"):
+        vals = np.concatenate([e[name].values for _, e in ej]) if ej else np.zeros(0)
+        v[f"ejection_{name}"] = ("ejection", vals, A("cm s-1", ej[0][1][name].attrs["long_name"] if ej else name))
+    coords = {"param": ("param", list(PARAMS), A("1", "fit parameter")),
+              "param2": ("param2", list(PARAMS), A("1", "fit parameter"))}
+    ds = xr.Dataset(v, coords=coords)
+    ds.attrs.update({
+        "Conventions": "CF-1.10",
+        "title": "Q_D* analysis of an impact campaign (qdstar fit)",
+        "references": "Benz & Asphaug (1999), Icarus 142, 5-20",
+        "shoemaker_method": method,
+        "f_sigma": "estimated" if f_sigma is None else float(f_sigma),
+        "synthetic": results.attrs.get("synthetic", "no"),
+        "source_title": results.attrs.get("title", ""),
+    })
+    return ds
+
+
+def format_tables(cf: CampaignFit) -> str:
+    """Tables III (Eq. 6 fit, s) and IV (R_weak) of the fitted campaign as text (errors 1 sigma)."""
+    lines = ["Table III (fitted): Qbar_D* = Q0 (R/cm)^a + B rho (R/cm)^b   [1-sigma errors]",
+             f"{'material':<8} {'v(km/s)':>7} {'Q0 (erg/g)':>22} {'B (erg cm3/g2)':>20} "
+             f"{'a':>15} {'b':>15} {'s':>13}"]
+    for mv, lf in cf.laws.items():
+        L, U = lf.law, lf.law.uncertainties
+        sl = cf.slopes.get(mv, {})
+        lines.append(f"{mv[0]:<8} {mv[1] / 1e5:>7.3g} {L.Q0:>10.3e} +- {U['Q0']:<8.2e} {L.B:>8.3g} +- {U['B']:<8.2g} "
+                     f"{L.a:>6.3f} +- {U['a']:<5.3f} {L.b:>6.3f} +- {U['b']:<5.3f} "
+                     f"{sl.get('s', math.nan):>5.3f} +- {sl.get('s_sigma', math.nan):<5.3f}")
+    lines.append("")
+    lines.append("Table IV (fitted): radius of the weakest body, Eq. 7")
+    lines.append(f"{'material':<8} {'v(km/s)':>7} {'R_weak (m)':>20} {'rho (g/cm3)':>12}")
+    for mv, lf in cf.laws.items():
+        lines.append(f"{mv[0]:<8} {mv[1] / 1e5:>7.3g} {lf.r_weak / 100:>9.1f} +- {lf.r_weak_sigma / 100:<7.1f} "
+                     f"{lf.law.rho:>12.3f}")
+    return "\n".join(lines)

@@ -1,0 +1,273 @@
+"""Fit of Eq. 6 to the Shoemaker-mean threshold vs radius, with uncertainties.
+
+Model (Benz & Asphaug 1999, Eq. 6; R in cm, rho in g/cm^3, Q in erg/g):
+
+    Qbar_D*(R) = Q0 R^a + B rho R^b.
+
+The paper fitted "by eye".  Here the fit is weighted least squares in ln Q (the scatter of
+thresholds is multiplicative) on the parameters theta = (ln Q0, ln B, a, b), which keeps Q0 and
+B positive:
+
+    minimise  sum_i [(ln Qbar_i - ln model(R_i; theta)) / sigma_i]^2,
+
+with sigma_i the 1-sigma error of ln Qbar_i (= sigma(Qbar_i) / Qbar_i), or 1 when not given.
+scipy.optimize.least_squares (Levenberg-Marquardt) refines the best start of a small grid over
+(a, b) (for each (a, b) the amplitudes follow from a linear non-negative least-squares problem), so
+no published law is needed as a start.
+
+Uncertainties.  ``cov(theta) = s^2 (J^T J)^-1`` with J the Jacobian of the weighted residuals at
+the optimum and s^2 = chi^2 / (n - 4) (``absolute_sigma=False``, the default: only the relative
+weights matter and the scale comes from the scatter) or s^2 = 1 (``absolute_sigma=True``: the
+sigma_i are trusted).  With n = 8 radii as in the paper there are only 4 degrees of freedom, so
+the scale is itself uncertain: a +-k sigma interval covers the truth with the Student-t
+probability of 4 degrees of freedom (k = 1: 63 %, 2: 88 %, 3: 96 %), not the Gaussian one.
+Errors of Q0 and B are reported both in ln (``*_sigma_ln``, what is fitted) and linear
+(delta method, sigma(Q0) = Q0 sigma(ln Q0)).  Optionally a residual bootstrap (``bootstrap=N``):
+leverage-corrected standardised residuals are resampled with replacement, added to the fitted
+curve and refitted N times; its standard deviations are reported alongside.
+
+R_weak (Eq. 7) is a function of theta:
+    ln R_weak = (ln B + ln rho + ln b - ln(-a) - ln Q0) / (a - b),
+and its error follows by linear propagation with the analytic gradient (and from the bootstrap).
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import xarray as xr
+from scipy.optimize import least_squares, nnls
+
+from .laws import ThresholdLaw
+
+__all__ = ["LawFit", "fit_threshold_law", "r_weak_gradient", "PARAMS"]
+
+PARAMS = ("ln_Q0", "ln_B", "a", "b")
+
+
+def _model_ln(theta, lnr, rho):
+    lq0, lb, a, b = theta
+    s1 = np.exp(lq0 + a * lnr)
+    s2 = np.exp(lb + b * lnr) * rho
+    return np.log(s1 + s2), s1, s2
+
+
+def _jac(theta, lnr, rho, sig):
+    _, s1, s2 = _model_ln(theta, lnr, rho)
+    S = s1 + s2
+    J = np.column_stack([s1 / S, s2 / S, s1 * lnr / S, s2 * lnr / S])
+    return -J / sig[:, None]
+
+
+def _start(lnr, lny, rho, sig):
+    """Best (ln Q0, ln B, a, b) over a grid in (a, b), amplitudes by NNLS on relative residuals."""
+    y = np.exp(lny)
+    best, best_cost = None, np.inf
+    for a in np.linspace(-1.0, -0.05, 20):
+        for b in np.linspace(0.5, 2.5, 21):
+            M = np.column_stack([np.exp(a * lnr), rho * np.exp(b * lnr)]) / (y * sig)[:, None]
+            amp, _ = nnls(M, 1.0 / sig)
+            if np.any(amp <= 0):
+                continue
+            th = np.array([math.log(amp[0]), math.log(amp[1]), a, b])
+            cost = float(np.sum(((lny - _model_ln(th, lnr, rho)[0]) / sig) ** 2))
+            if cost < best_cost:
+                best, best_cost = th, cost
+    if best is None:
+        raise ValueError("Eq. 6 fit: no start with positive Q0 and B found; the data do not show "
+                         "a strength and a gravity branch")
+    return best
+
+
+def _solve(lnr, lny, rho, sig, theta0):
+    res = least_squares(lambda th: (lny - _model_ln(th, lnr, rho)[0]) / sig, theta0,
+                        jac=lambda th: _jac(th, lnr, rho, sig), method="lm",
+                        xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=20000)
+    return res
+
+
+def r_weak_gradient(theta, rho):
+    """ln R_weak (Eq. 7) and its gradient with respect to theta = (ln Q0, ln B, a, b)."""
+    lq0, lb, a, b = theta
+    if not (a < 0 < b):
+        return math.nan, np.full(4, math.nan)
+    N = lb + math.log(rho) + math.log(b) - math.log(-a) - lq0
+    D = a - b
+    g = np.array([-1.0 / D, 1.0 / D, (-1.0 / a) / D - N / D**2, (1.0 / b) / D + N / D**2])
+    return N / D, g
+
+
+@dataclass
+class LawFit:
+    """Result of :func:`fit_threshold_law` (CGS).
+
+    law : the fitted :class:`ThresholdLaw`, ``uncertainties`` holding 1-sigma errors of
+        Q0, B, a, b (linear), ln_Q0, ln_B and r_weak (cm).
+    theta, cov : best (ln Q0, ln B, a, b) and its 4x4 covariance.
+    r_weak, r_weak_sigma : Eq. 7 radius (cm) and its propagated 1-sigma error.
+    chi2, dof, scale : weighted chi^2, n - 4, and the factor s^2 applied to (J^T J)^-1.
+    radius, qbar, sigma_ln : the data fitted (cm, erg/g, dimensionless).
+    bootstrap : None or dict with "theta" (N x 4) and "r_weak" (N) samples and their std.
+    """
+
+    law: ThresholdLaw
+    theta: np.ndarray
+    cov: np.ndarray
+    r_weak: float
+    r_weak_sigma: float
+    chi2: float
+    dof: int
+    scale: float
+    radius: np.ndarray
+    qbar: np.ndarray
+    sigma_ln: np.ndarray
+    absolute_sigma: bool
+    bootstrap: dict | None = field(default=None)
+
+    def sigma(self, name: str) -> float:
+        """1-sigma error of ``name`` in Q0, B, a, b, ln_Q0, ln_B, r_weak."""
+        return float(self.law.uncertainties[name])
+
+    def to_dataset(self) -> xr.Dataset:
+        """The fit as an xarray Dataset (scalars and a ``param`` x ``param2`` covariance)."""
+        u = self.law.uncertainties
+        L = self.law
+        v = {}
+
+        def put(name, val, units, long_name):
+            v[name] = ((), float(val), {"units": units, "long_name": long_name})
+
+        put("Q0", L.Q0, "erg g-1", "strength coefficient Q0 of Eq. 6 (R in cm)")
+        put("Q0_sigma", u["Q0"], "erg g-1", "1-sigma error of Q0 (delta method)")
+        put("ln_Q0_sigma", u["ln_Q0"], "1", "1-sigma error of ln Q0")
+        put("B", L.B, "erg cm3 g-2", "gravity coefficient B of Eq. 6")
+        put("B_sigma", u["B"], "erg cm3 g-2", "1-sigma error of B (delta method)")
+        put("ln_B_sigma", u["ln_B"], "1", "1-sigma error of ln B")
+        put("a", L.a, "1", "strength exponent a of Eq. 6")
+        put("a_sigma", u["a"], "1", "1-sigma error of a")
+        put("b", L.b, "1", "gravity exponent b of Eq. 6")
+        put("b_sigma", u["b"], "1", "1-sigma error of b")
+        put("rho", L.rho, "g cm-3", "target density used in Eq. 6")
+        put("r_weak", self.r_weak, "cm", "radius of the weakest body, Eq. 7")
+        put("r_weak_sigma", self.r_weak_sigma, "cm", "1-sigma error of r_weak (linear propagation)")
+        put("q_weak", L.qdstar(self.r_weak) if np.isfinite(self.r_weak) else math.nan, "erg g-1",
+            "Qbar_D* at r_weak")
+        put("chi2", self.chi2, "1", "weighted chi-square of the fit in ln Q")
+        put("dof", self.dof, "1", "degrees of freedom (radii - 4)")
+        put("r_min", L.r_min, "cm", "smallest fitted radius")
+        put("r_max", L.r_max, "cm", "largest fitted radius")
+        if self.bootstrap is not None:
+            bs = self.bootstrap
+            for i, p in enumerate(PARAMS):
+                put(f"{p}_sigma_bootstrap", bs["theta_std"][i], "1", f"bootstrap 1-sigma error of {p}")
+            put("r_weak_sigma_bootstrap", bs["r_weak_std"], "cm", "bootstrap 1-sigma error of r_weak")
+        v["covariance"] = (("param", "param2"), self.cov,
+                           {"units": "1", "long_name": "covariance of (ln Q0, ln B, a, b)"})
+        ds = xr.Dataset(v, coords={"param": ("param", list(PARAMS), {"units": "1", "long_name": "fit parameter"}),
+                                   "param2": ("param2", list(PARAMS), {"units": "1", "long_name": "fit parameter"})})
+        ds.attrs.update({"model": "Qbar_D* = Q0 R^a + B rho R^b (Benz & Asphaug 1999, Eq. 6)",
+                         "fit": "weighted least squares in ln Q",
+                         "absolute_sigma": str(self.absolute_sigma).lower(),
+                         "material": L.material,
+                         "velocity_cm_s": float(L.velocity) if L.velocity is not None else math.nan})
+        return ds
+
+
+def fit_threshold_law(radius, qbar, *, rho: float, sigma=None, sigma_is_ln: bool = False,
+                      absolute_sigma: bool = False, bootstrap: int = 0, seed: int = 0,
+                      material: str = "", velocity: float | None = None, s: float | None = None,
+                      citation: str = "fit of Eq. 6 by qdstar.fitting") -> LawFit:
+    """Fit Eq. 6 to Shoemaker-mean thresholds ``qbar`` (erg/g) at radii ``radius`` (cm).
+
+    Parameters
+    ----------
+    rho : target density, g/cm^3 (enters the gravity term, Eq. 6).
+    sigma : optional 1-sigma errors of ``qbar`` (erg/g), or of ln qbar if ``sigma_is_ln``.
+    absolute_sigma : scale the covariance by chi^2/dof (False) or not (True); module docstring.
+    bootstrap : number of residual-bootstrap refits (0: none).
+    seed : seed of the bootstrap's random generator.
+    material, velocity (cm/s), s : labels copied into the returned law.
+    """
+    r = np.asarray(radius, dtype=float)
+    y = np.asarray(qbar, dtype=float)
+    if r.ndim != 1 or r.shape != y.shape:
+        raise ValueError(f"radius and qbar must be 1-D of equal length, got {r.shape} and {y.shape}")
+    if r.size < 4:
+        raise ValueError(f"Eq. 6 has 4 parameters: need at least 4 radii, got {r.size}")
+    if not np.all(np.isfinite(r)) or np.any(r <= 0):
+        raise ValueError(f"radius={r.tolist()} must be positive and finite (cm)")
+    if not np.all(np.isfinite(y)) or np.any(y <= 0):
+        raise ValueError(f"qbar={y.tolist()} must be positive and finite (erg/g)")
+    if not (np.isfinite(rho) and rho > 0):
+        raise ValueError(f"rho={rho!r} must be a positive density (g/cm^3)")
+    if np.unique(r).size < 4:
+        raise ValueError(f"radius={r.tolist()} needs at least 4 distinct values")
+    if bootstrap < 0:
+        raise ValueError(f"bootstrap={bootstrap} must be >= 0")
+    if sigma is None:
+        sig = np.ones_like(y)
+    else:
+        sig = np.asarray(sigma, dtype=float)
+        if sig.shape != y.shape or not np.all(np.isfinite(sig)) or np.any(sig <= 0):
+            raise ValueError(f"sigma={np.asarray(sigma).tolist()} must be positive finite, one per radius")
+        if not sigma_is_ln:
+            sig = sig / y
+    order = np.argsort(r)
+    r, y, sig = r[order], y[order], sig[order]
+    lnr, lny = np.log(r), np.log(y)
+
+    res = _solve(lnr, lny, rho, sig, _start(lnr, lny, rho, sig))
+    theta = res.x
+    n = r.size
+    dof = n - 4
+    chi2 = float(np.sum(res.fun**2))
+    J = res.jac
+    try:
+        jtj_inv = np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        jtj_inv = np.full((4, 4), math.nan)
+    if absolute_sigma:
+        scale = 1.0
+    elif dof > 0:
+        scale = chi2 / dof
+    else:
+        scale = math.nan
+        warnings.warn("Eq. 6 fit with 4 radii has no degrees of freedom: uncertainties are NaN",
+                      RuntimeWarning, stacklevel=2)
+    cov = jtj_inv * scale
+    perr = np.sqrt(np.abs(np.diag(cov)))
+    lq0, lb, a, b = theta
+    Q0, B = math.exp(lq0), math.exp(lb)
+    ln_rw, g = r_weak_gradient(theta, rho)
+    r_w = math.exp(ln_rw) if np.isfinite(ln_rw) else math.nan
+    r_w_sig = r_w * math.sqrt(max(float(g @ cov @ g), 0.0)) if np.isfinite(ln_rw) else math.nan
+
+    boot = None
+    if bootstrap:
+        rng = np.random.default_rng(seed)
+        W = -J  # d(model/sig)/dtheta
+        H = W @ jtj_inv @ W.T
+        lev = np.clip(np.diag(H), 0, 0.9999)
+        e = res.fun / np.sqrt(1 - lev)
+        e = e - e.mean()
+        fit_ln = _model_ln(theta, lnr, rho)[0]
+        th_s, rw_s = np.empty((bootstrap, 4)), np.empty(bootstrap)
+        for k in range(bootstrap):
+            lny_b = fit_ln + sig * rng.choice(e, size=n, replace=True)
+            rb = _solve(lnr, lny_b, rho, sig, theta)
+            th_s[k] = rb.x
+            lrw, _ = r_weak_gradient(rb.x, rho)
+            rw_s[k] = math.exp(lrw) if np.isfinite(lrw) else math.nan
+        boot = {"theta": th_s, "r_weak": rw_s, "theta_std": th_s.std(axis=0, ddof=1),
+                "r_weak_std": float(np.nanstd(rw_s, ddof=1))}
+
+    unc = {"ln_Q0": perr[0], "ln_B": perr[1], "a": perr[2], "b": perr[3],
+           "Q0": Q0 * perr[0], "B": B * perr[1], "r_weak": r_w_sig}
+    law = ThresholdLaw(Q0=Q0, B=B, a=float(a), b=float(b), rho=float(rho), material=material,
+                       velocity=velocity, r_min=float(r[0]), r_max=float(r[-1]), citation=citation,
+                       s=s, uncertainties=unc)
+    return LawFit(law=law, theta=theta, cov=cov, r_weak=r_w, r_weak_sigma=r_w_sig, chi2=chi2,
+                  dof=dof, scale=scale, radius=r, qbar=y, sigma_ln=sig,
+                  absolute_sigma=absolute_sigma, bootstrap=boot)
