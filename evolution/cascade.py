@@ -1,0 +1,221 @@
+"""Collisional cascade of one or several populations binned in diameter (orchestration).
+
+Model (all CGS, time in s):
+
+    dN_k/dt = sum_{i >= j} C_ij N_i N_j Y_ij,k  -  lambda_k N_k  +  S_k
+
+with C_ij the particle-in-a-box coefficients (``rates``), Y_ij,k the number of bodies a collision
+of target bin i with projectile bin j puts into bin k (``outcomes``: -1 for each collider, the
+largest remnant, fragments), lambda_k the removal rates (``removal``) and S_k an optional constant
+source (bodies/s).  Mass below the smallest bin goes to an explicit sink, removed mass to a
+``removed`` account, supplied mass to ``supplied``; total mass
+sum m_k N_k + sink + removed - supplied is conserved to rounding in every step.
+
+The collision tensor is precomputed once (its cost is O(nb^3) memory: 8 MB for 100 bins); the
+integrator (``kernels.integrate``) is an adaptive L-stable Rosenbrock method, deterministic;
+an optional seeded stochastic mode treats the catastrophic break-ups of the largest bodies as
+Poisson events.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qdstar.units import parse_quantity
+
+from .bins import SizeGrid
+from .kernels import integrate
+from .outcomes import CollisionTensor, collision_tensor
+from .rates import MAIN_BELT_P_I, MAIN_BELT_V, collision_coefficients
+
+__all__ = ["Population", "Cascade"]
+
+
+@dataclass
+class Population:
+    """One population on the cascade's grid.
+
+    name : label.
+    law : strength law: ``law.qdstar(radius_cm)`` -> Q_D* in erg/g (qdstar.ThresholdLaw, a fitted
+        law, or outcomes.PowerLawStrength).
+    initial : (n,) number of bodies per bin at t = 0.
+    rho : bulk density, g/cm^3 (default: ``law.rho``).
+    lr_slope : slope s of Eq. 8 (default: ``law.s``).
+    removal : (n,) loss rates, s^-1 (``removal.yarkovsky_rate`` ...), default none.
+    source : (n,) constant supply, bodies per s per bin, default none.
+    """
+
+    name: str
+    law: object
+    initial: np.ndarray
+    rho: float | None = None
+    lr_slope: float | None = None
+    removal: np.ndarray | None = None
+    source: np.ndarray | None = None
+
+    def resolved(self, n: int) -> "Population":
+        rho = self.rho if self.rho is not None else getattr(self.law, "rho", None)
+        if rho is None or not (np.isfinite(rho) and rho > 0):
+            raise ValueError(f"population {self.name!r}: rho={rho!r} must be a positive density (g/cm^3)")
+        s = self.lr_slope if self.lr_slope is not None else getattr(self.law, "s", None)
+        if s is None or not (np.isfinite(s) and s > 0):
+            raise ValueError(
+                f"population {self.name!r}: lr_slope={s!r}; the law has no Eq. 8 slope, give lr_slope > 0")
+        if not callable(getattr(self.law, "qdstar", None)):
+            raise ValueError(f"population {self.name!r}: law={self.law!r} has no qdstar(radius) method")
+
+        def vec(name, v, default):
+            if v is None:
+                return np.full(n, default)
+            a = np.asarray(v, dtype=float)
+            if a.shape != (n,):
+                raise ValueError(f"population {self.name!r}: {name} has shape {a.shape}, the grid has {n} bins")
+            if np.any(~np.isfinite(a)) or np.any(a < 0):
+                raise ValueError(f"population {self.name!r}: {name} must be finite and >= 0")
+            return a
+
+        return Population(self.name, self.law, vec("initial", self.initial, 0.0), float(rho), float(s),
+                          vec("removal", self.removal, 0.0), vec("source", self.source, 0.0))
+
+
+def _pair_matrix(value, P, name, kind=None):
+    if kind is not None and isinstance(value, str):
+        value = parse_quantity(value, kind, name)
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = np.full((P, P), float(a))
+    if a.shape != (P, P):
+        raise ValueError(f"{name} must be a scalar or a {P}x{P} matrix; got shape {a.shape}")
+    if not np.allclose(a, a.T):
+        raise ValueError(f"{name} must be symmetric between populations")
+    return a
+
+
+@dataclass
+class Cascade:
+    """A collisional cascade: grid + populations + collision environment.
+
+    grid : SizeGrid shared by all populations.
+    populations : list of Population.
+    p_i : intrinsic collision probability, cm^-2 s^-1 (scalar or P x P), default main belt.
+    velocity : impact speed, cm/s or string with a unit (scalar or P x P), default 5 km/s.
+    focusing : gravitational focusing in the rates.
+    q_frag, eta : fragment slope and largest-fragment factor (``outcomes``).
+    stochastic_from : diameter (cm or "100km") from which catastrophic break-ups of targets are
+        treated as seeded Poisson events (None: fully deterministic).
+    """
+
+    grid: SizeGrid
+    populations: list
+    p_i: object = MAIN_BELT_P_I
+    velocity: object = MAIN_BELT_V
+    focusing: bool = False
+    q_frag: float = 3.5
+    eta: float = 0.5
+    stochastic_from: object = None
+    tensor: CollisionTensor = field(init=False, repr=False)
+
+    def __post_init__(self):
+        if not isinstance(self.grid, SizeGrid):
+            raise ValueError(f"grid={self.grid!r} must be an evolution.SizeGrid")
+        if len(self.populations) == 0:
+            raise ValueError("populations is empty; give at least one Population")
+        n = self.grid.n
+        self.populations = [p.resolved(n) for p in self.populations]
+        P = len(self.populations)
+        pi = _pair_matrix(self.p_i, P, "p_i")
+        if np.any(pi < 0) or np.any(~np.isfinite(pi)):
+            raise ValueError(f"p_i={self.p_i!r} must be finite and >= 0 (cm^-2 s^-1)")
+        v = _pair_matrix(self.velocity, P, "velocity", "velocity")
+        if np.any(~(v > 0)):
+            raise ValueError(f"velocity={self.velocity!r} must be positive (cm/s)")
+        self._pi, self._v = pi, v
+        D = self.grid.centres
+        self.masses = np.array([self.grid.masses(p.rho) for p in self.populations])
+        qstar = np.array([np.asarray(p.law.qdstar(0.5 * D), dtype=float) for p in self.populations])
+        if np.any(~(qstar > 0)):
+            raise ValueError("a strength law returned Q_D* <= 0 on the grid")
+        self.qstar = qstar
+        coeff = np.zeros((P, P, n, n))
+        for a in range(P):
+            for b in range(P):
+                coeff[a, b] = collision_coefficients(0.5 * D, self.masses[a], 0.5 * D, self.masses[b],
+                                                     pi[a, b], v[a, b], self.focusing, same_population=a == b)
+        if self.stochastic_from is None:
+            ist = None
+        else:
+            dst = parse_quantity(self.stochastic_from, "length", "stochastic_from")
+            ist = int(np.searchsorted(self.grid.edges, dst, side="right") - 1)
+            ist = min(max(ist, 0), n)
+        self.tensor = collision_tensor(self.grid.edges, self.masses, np.array([p.rho for p in self.populations]),
+                                       qstar, np.array([p.lr_slope for p in self.populations]), coeff, v,
+                                       q_frag=self.q_frag, eta=self.eta, stochastic_from=ist)
+
+    # ------------------------------------------------------------------------------------------
+    @property
+    def n_state(self) -> int:
+        return len(self.populations) * self.grid.n + 3
+
+    def initial_state(self) -> np.ndarray:
+        y = np.zeros(self.n_state)
+        y[:-3] = np.concatenate([p.initial for p in self.populations])
+        return y
+
+    def total_mass(self, y) -> float:
+        """Mass invariant sum m N + sink + removed - supplied (g) of a state vector."""
+        nb = self.n_state - 3
+        return float(self.masses.ravel() @ y[:nb] + y[nb] + y[nb + 1] - y[nb + 2])
+
+    def run(self, t_end, n_out: int = 46, t_out=None, rtol: float = 1e-4, atol: float = 1e-6,
+            h0=None, h_max=None, max_steps: int = 1_000_000, seed: int | None = None, y0=None):
+        """Integrate to ``t_end`` (s or "4.5Gyr"); returns an xarray Dataset (``evolution.io``).
+
+        n_out : number of output times, evenly spaced from 0 to t_end (ignored if ``t_out`` given).
+        rtol, atol : relative tolerance and absolute tolerance (bodies per bin) of the error control.
+        h0, h_max : first and largest step (s); default t_end * 1e-8 and t_end.
+        seed : seed of the stochastic mode (required when ``stochastic_from`` is set).
+        """
+        from .io import to_dataset
+
+        t_end = parse_quantity(t_end, "time", "t_end")
+        if not t_end > 0:
+            raise ValueError(f"t_end={t_end!r} must be a positive time")
+        if t_out is None:
+            if int(n_out) < 1:
+                raise ValueError(f"n_out={n_out!r} must be >= 1")
+            t_out = np.linspace(0.0, t_end, int(n_out) + 1)
+        t_out = np.asarray(t_out, dtype=float)
+        if t_out.ndim != 1 or np.any(np.diff(t_out) <= 0) or t_out[0] < 0:
+            raise ValueError("t_out must be a strictly increasing 1-D array of times >= 0 (s)")
+        if not (0 < rtol < 1):
+            raise ValueError(f"rtol={rtol!r} must lie in (0, 1)")
+        if not atol > 0:
+            raise ValueError(f"atol={atol!r} must be > 0 (bodies per bin)")
+        stoch = self.tensor.st_target.size > 0
+        if stoch and seed is None:
+            raise ValueError("seed=None: the stochastic mode (stochastic_from set) needs an integer seed >= 0")
+        if seed is not None and int(seed) < 0:
+            raise ValueError(f"seed={seed!r} must be an integer >= 0")
+        h0 = t_out[-1] * 1e-8 if h0 is None else parse_quantity(h0, "time", "h0")
+        h_max = t_out[-1] if h_max is None else parse_quantity(h_max, "time", "h_max")
+        y = self.initial_state() if y0 is None else np.asarray(y0, dtype=float).copy()
+        lam = np.concatenate([p.removal for p in self.populations])
+        src = np.concatenate([p.source for p in self.populations])
+        out = np.zeros((t_out.size, self.n_state))
+        T = self.tensor
+        wall = time.perf_counter()
+        n_acc, n_rej, max_dm, status = integrate(
+            T.Ts, T.Ss, T.k0, T.k1, lam, self.masses.ravel(), src, y, 0.0, t_out, float(rtol), float(atol),
+            float(h0), float(h_max), int(max_steps), T.st_target, T.st_projectile, T.st_coeff, T.st_yield,
+            T.st_sink, -1 if seed is None else int(seed), out)
+        wall = time.perf_counter() - wall
+        if status == 1:
+            raise RuntimeError(f"integration stopped: max_steps={max_steps} reached")
+        if status == 2:
+            raise RuntimeError("integration stopped: step size underflow")
+        stats = dict(n_steps=int(n_acc), n_rejected=int(n_rej), max_step_mass_error=float(max_dm),
+                     wall_time=float(wall), rtol=float(rtol), atol=float(atol),
+                     seed=-1 if seed is None else int(seed))
+        return to_dataset(self, t_out, out, stats)
