@@ -1,0 +1,353 @@
+"""Time integration: second-order predictor-corrector (explicit midpoint) with an adaptive step.
+
+One step of size dt from state y0 (x, v, rho, u, h and every field the modules declare in
+``evolved``), with rates f evaluated by :meth:`Integrator.evaluate`:
+
+    f0     = f(y0, t)                        (also sets dt)
+    y_half = y0 + dt/2 f0                    (predictor)
+    y1     = y0 + dt f(y_half, t + dt/2)     (corrector)
+
+The position rate is the velocity at the evaluation point.  Time step:
+
+    dt = min( C min_i h_i / (c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)),
+              C_a min_i sqrt(h_i / |a_i|),  min over modules of max_dt(p),  dt_max )
+
+(C = ``courant`` ~ 0.3, C_a = ``accel_courant``), clipped so that the step lands on the
+requested end time.  Evaluation order (each half step):
+
+    1. EOS: P, cs for every particle (:func:`sph.eos.eos_all`);
+    2. solid runs: sigma_eff = -P I + S (modules may overwrite it in prepare);
+    3. ``module.prepare(p, t)`` for each module;
+    4. neighbour list update (Verlet skin, :class:`sph.neighbours.NeighbourList`);
+    5. pair loop: hydro, solid or solid + artificial stress (separately compiled kernels);
+    6. dh/dt = -(h / (dim rho)) drho/dt  (h_mode="evolve", i.e. dh/dt = (h/dim) div v), or
+       h = eta (m/rho)^(1/dim) after each update (h_mode="density");
+    7. ``module.rates(p, t)`` for each module;
+    8. clamped particles (``fixed``): dv = 0 (velocity held).
+
+After each full step ``module.finish_step(p, t, dt)`` runs, h is clipped to [h_min, h_max] and
+the evolved fields are checked: a non-finite value raises :class:`NonFiniteError` naming the
+particle, the quantity and the time.  Nothing is allocated per step (buffers are made once; the
+neighbour list only re-allocates when it must grow, and sorts when it rebuilds).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .eos import eos_all, pack
+from .hydro import hydro_pair_loop, solid_pair_loop, solid_pair_loop_as
+from .neighbours import NeighbourList
+
+__all__ = ["Integrator", "NonFiniteError", "Module"]
+
+
+class NonFiniteError(FloatingPointError):
+    """A quantity became NaN or infinite; attributes particle, quantity, time."""
+
+    def __init__(self, particle: int, quantity: str, time: float, value=None):
+        self.particle, self.quantity, self.time = particle, quantity, time
+        super().__init__(f"non-finite {quantity} of particle {particle} at t = {time:.6g} s"
+                         + (f" (value {value})" if value is not None else ""))
+
+
+class Module:
+    """No-op physics module (base class / documentation of the plug-in API).
+
+    ``evolved``: dict field -> rate (attributes of the Particles object; the rate array is
+    allocated by the integrator if missing).  Hooks receive the Particles object ``p``.
+    """
+
+    evolved: dict = {}
+
+    def setup(self, p, integrator) -> None:  # optional: allocate arrays, check materials
+        pass
+
+    def prepare(self, p, t) -> None:
+        pass
+
+    def rates(self, p, t) -> None:
+        pass
+
+    def max_dt(self, p) -> float:
+        return math.inf
+
+    def finish_step(self, p, t, dt) -> None:
+        pass
+
+
+# ------------------------------------------------------------------------------ numba helpers
+@njit(parallel=True, cache=True)
+def _axpy(out, y0, rate, a):
+    """out = y0 + a * rate (flat float64 arrays)."""
+    for k in prange(out.shape[0]):
+        out[k] = y0[k] + a * rate[k]
+
+
+@njit(parallel=True, cache=True)
+def _copy(dst, src):
+    for k in prange(dst.shape[0]):
+        dst[k] = src[k]
+
+
+@njit(parallel=True, cache=True)
+def _dh_evolve(h, rho, drho, dim, dh):
+    for i in prange(h.shape[0]):
+        dh[i] = -h[i] * drho[i] / (dim * rho[i])
+
+
+@njit(parallel=True, cache=True)
+def _h_from_density(h, m, rho, eta, dim):
+    for i in prange(h.shape[0]):
+        h[i] = eta * (m[i] / rho[i]) ** (1.0 / dim)
+
+
+@njit(parallel=True, cache=True)
+def _clip(a, lo, hi):
+    for i in prange(a.shape[0]):
+        if a[i] < lo:
+            a[i] = lo
+        elif a[i] > hi:
+            a[i] = hi
+
+
+@njit(parallel=True, cache=True)
+def _zero_rows(a, idx):
+    for k in prange(idx.shape[0]):
+        for c in range(a.shape[1]):
+            a[idx[k], c] = 0.0
+
+
+@njit(parallel=True, cache=True)
+def _sigma_from_p_s(P, S, sig):
+    for i in prange(P.shape[0]):
+        for a in range(3):
+            for b in range(3):
+                sig[i, a, b] = S[i, a, b]
+            sig[i, a, a] -= P[i]
+
+
+@njit(parallel=True, cache=True)
+def _dt_limits(h, cs, maxmu, dv, alpha, beta):
+    """(min_i h/(c + 1.2(alpha c + beta maxmu)), min_i sqrt(h/|a|)) in s."""
+    n = h.shape[0]
+    dtc = np.inf
+    dta = np.inf
+    for i in prange(n):
+        sig = cs[i] + 1.2 * (alpha * cs[i] + beta * maxmu[i])
+        t1 = h[i] / sig if sig > 0.0 else np.inf
+        a = math.sqrt(dv[i, 0] ** 2 + dv[i, 1] ** 2 + dv[i, 2] ** 2)
+        t2 = math.sqrt(h[i] / a) if a > 0.0 else np.inf
+        dtc = min(dtc, t1)
+        dta = min(dta, t2)
+    return dtc, dta
+
+
+@njit(cache=True)
+def first_nonfinite(a, ncomp):
+    """Index of the first particle with a non-finite component in flat array a, or -1."""
+    n = a.shape[0] // ncomp if ncomp > 0 else 0
+    for i in range(n):
+        for c in range(ncomp):
+            if not np.isfinite(a[i * ncomp + c]):
+                return i
+    return -1
+
+
+@njit(parallel=True, cache=True)
+def _all_finite(a):
+    bad = 0
+    for k in prange(a.shape[0]):
+        if not np.isfinite(a[k]):
+            bad += 1
+    return bad == 0
+
+
+def _flat(a):
+    f = a.reshape(-1)
+    if not np.shares_memory(f, a):
+        raise ValueError("evolved arrays must be C-contiguous")
+    return f
+
+
+class Integrator:
+    """Evaluates SPH rates and advances a :class:`sph.particles.Particles` set in time.
+
+    Parameters (CGS)
+    ----------------
+    p : Particles (validated on construction).
+    materials : list of :class:`sph.eos.EOSMaterial`; ``p.mat`` indexes it.
+    modules : physics modules (see :class:`Module`).
+    solid : use the solid pair loop (stress sigma_eff, gradv); default ``p.solid``.
+    artificial_stress : compile-time variant of the solid loop with f^4 (R_i + R_j); needs ``dp``.
+    dp : initial particle spacing (cm) for the artificial stress.
+    correction : multiply gradv by the linear-consistency matrix L_i (solid loop only).
+    alpha, beta : artificial viscosity (1, 2).
+    courant, accel_courant : C and C_a of the time step (0.3, 0.3).
+    skin : relative Verlet skin of the neighbour list (0.1; 0 = rebuild every evaluation).
+    h_mode : "evolve" (dh/dt = (h/dim) div v) or "density" (h = eta_h (m/rho)^(1/dim)).
+    eta_h : factor of h_mode="density" (1.2 default); h_min, h_max : clip of h (cm).
+    dt_max : upper bound of the step (s).
+    """
+
+    def __init__(self, p, materials, modules=(), *, solid=None, artificial_stress=False, dp=None,
+                 correction=False, alpha=1.0, beta=2.0, courant=0.3, accel_courant=0.3, skin=0.1,
+                 h_mode="evolve", eta_h=1.2, h_min=0.0, h_max=math.inf, dt_max=math.inf):
+        p.validate()
+        self.p = p
+        self.materials = list(materials)
+        self.kind, self.par = pack(self.materials)
+        if p.mat.min() < 0 or p.mat.max() >= len(self.materials):
+            bad = int(np.flatnonzero((p.mat < 0) | (p.mat >= len(self.materials)))[0])
+            raise ValueError(f"Particles.mat[{bad}]={int(p.mat[bad])} is not a valid index into "
+                             f"{len(self.materials)} materials")
+        self.modules = list(modules)
+        self.solid = bool(p.solid if solid is None else solid)
+        if self.solid and not p.solid:
+            p.enable_solid()
+        self.artificial_stress = bool(artificial_stress)
+        if self.artificial_stress:
+            if not self.solid:
+                raise ValueError("artificial_stress=True needs solid=True (it acts in the solid pair loop)")
+            if dp is None or not (float(dp) > 0 and math.isfinite(dp)):
+                raise ValueError(f"dp={dp!r} is not allowed; artificial stress needs the initial spacing dp > 0 (cm)")
+        self.dp = float(dp) if dp is not None else 0.0
+        self.correction = bool(correction)
+        for name, val, lo in (("alpha", alpha, 0.0), ("beta", beta, 0.0)):
+            if not (math.isfinite(val) and val >= lo):
+                raise ValueError(f"{name}={val!r} is not allowed; it must be a finite number >= {lo}")
+        for name, val in (("courant", courant), ("accel_courant", accel_courant)):
+            if not (math.isfinite(val) and 0 < val <= 1):
+                raise ValueError(f"{name}={val!r} is not allowed; it must be in (0, 1]")
+        if h_mode not in ("evolve", "density"):
+            raise ValueError(f"h_mode={h_mode!r} is not allowed; use 'evolve' or 'density'")
+        if not (0 <= h_min < h_max):
+            raise ValueError(f"h_min={h_min!r}, h_max={h_max!r}: need 0 <= h_min < h_max")
+        if not (dt_max > 0):
+            raise ValueError(f"dt_max={dt_max!r} is not allowed; it must be > 0")
+        self.alpha, self.beta = float(alpha), float(beta)
+        self.courant, self.accel_courant = float(courant), float(accel_courant)
+        self.h_mode, self.eta_h = h_mode, float(eta_h)
+        self.h_min, self.h_max, self.dt_max = float(h_min), float(h_max), float(dt_max)
+        self.nl = NeighbourList(p.n, p.dim, skin=skin)
+        self.maxmu = np.zeros(p.n)
+        self.fixed_idx = np.flatnonzero(p.fixed).astype(np.int64)
+        for mod in self.modules:
+            if hasattr(mod, "setup"):
+                mod.setup(p, self)
+        # evolved fields: core first (x before v so that x uses the velocity of the evaluation point)
+        self.evolved = [("x", "v"), ("v", "dv"), ("rho", "drho"), ("u", "du")]
+        if self.h_mode == "evolve":
+            self.evolved.append(("h", "dh"))
+        for mod in self.modules:
+            for field, rate in getattr(mod, "evolved", {}).items():
+                arr = getattr(p, field, None)
+                if arr is None or arr.shape[0] != p.n or arr.dtype != np.float64:
+                    raise ValueError(f"module {type(mod).__name__} evolves {field!r}, which is not an "
+                                     f"(N, ...) float64 array of the particles")
+                if getattr(p, rate, None) is None or getattr(p, rate).shape != arr.shape:
+                    spec = p.specs.get(field)
+                    p.add_array(rate, arr.shape[1:], "f8", f"({spec.units if spec else '1'}) s-1",
+                                f"rate of {field}", kind="rate")
+                self.evolved.append((field, rate))
+        self._y0 = {f: np.empty_like(getattr(p, f)) for f, _ in self.evolved}
+        self.fresh = False        # rates are those of the current state
+        self.n_evaluations = 0
+        self.last_dt = 0.0
+        self.dt_parts = {}
+
+    # --------------------------------------------------------------------------- evaluation
+    def evaluate(self, t: float) -> None:
+        """Compute all rates of the current state at time t (s)."""
+        p = self.p
+        eos_all(p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs)
+        if self.solid:
+            _sigma_from_p_s(p.P, p.S, p.sigma_eff)
+        for mod in self.modules:
+            mod.prepare(p, t)
+        self.nl.update(p.x, p.h)
+        nl = self.nl
+        if not self.solid:
+            hydro_pair_loop(nl.order, nl.start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.dim,
+                            self.alpha, self.beta, p.drho, p.dv, p.du, self.maxmu)
+        elif self.artificial_stress:
+            solid_pair_loop_as(nl.order, nl.start, nl.nb, p.x, p.v, p.m, p.rho, p.cs, p.h, p.sigma_eff,
+                               p.R, self.dp, p.dim, self.alpha, self.beta, self.correction,
+                               p.drho, p.dv, p.du, p.gradv, self.maxmu)
+        else:
+            solid_pair_loop(nl.order, nl.start, nl.nb, p.x, p.v, p.m, p.rho, p.cs, p.h, p.sigma_eff,
+                            p.dim, self.alpha, self.beta, self.correction,
+                            p.drho, p.dv, p.du, p.gradv, self.maxmu)
+        if self.h_mode == "evolve":
+            _dh_evolve(p.h, p.rho, p.drho, p.dim, p.dh)
+        else:
+            p.dh[:] = 0.0
+        for mod in self.modules:
+            mod.rates(p, t)
+        if self.fixed_idx.size:
+            _zero_rows(p.dv, self.fixed_idx)
+        self.n_evaluations += 1
+
+    def timestep(self) -> float:
+        """dt (s) from the current rates (call after :meth:`evaluate`)."""
+        p = self.p
+        dtc, dta = _dt_limits(p.h, p.cs, self.maxmu, p.dv, self.alpha, self.beta)
+        parts = {"courant": self.courant * dtc, "acceleration": self.accel_courant * dta,
+                 "dt_max": self.dt_max}
+        for mod in self.modules:
+            if hasattr(mod, "max_dt"):
+                parts[type(mod).__name__] = float(mod.max_dt(p))
+        self.dt_parts = parts
+        return min(parts.values())
+
+    def invalidate(self) -> None:
+        """The state was changed from outside: re-evaluate and rebuild neighbours next step."""
+        self.fresh = False
+        self.nl.invalidate()
+
+    # --------------------------------------------------------------------------- stepping
+    def _update(self, a):
+        p = self.p
+        for f, r in self.evolved:
+            _axpy(_flat(getattr(p, f)), _flat(self._y0[f]), _flat(getattr(p, r)), a)
+        if self.h_mode == "density":
+            _h_from_density(p.h, p.m, p.rho, self.eta_h, p.dim)
+
+    def step(self, t: float, t_end: float = math.inf) -> float:
+        """Advance the particles by one step from time t (s); return the dt taken (s)."""
+        p = self.p
+        if not self.fresh:
+            self.evaluate(t)
+        dt = self.timestep()
+        if not (dt > 0 and math.isfinite(dt)):
+            raise NonFiniteError(-1, f"time step ({self.dt_parts})", t)
+        if t + dt > t_end:
+            dt = t_end - t
+        elif t + 1.5 * dt > t_end:     # avoid a tiny last step
+            dt = 0.5 * (t_end - t)
+        for f, _ in self.evolved:
+            _copy(_flat(self._y0[f]), _flat(getattr(p, f)))
+        self._update(0.5 * dt)                 # predictor to t + dt/2
+        self.evaluate(t + 0.5 * dt)
+        self._update(dt)                       # corrector
+        if self.h_min > 0 or self.h_max < math.inf:
+            _clip(p.h, self.h_min, self.h_max)
+        for mod in self.modules:
+            mod.finish_step(p, t + dt, dt)
+        self.check_finite(t + dt)
+        self.fresh = False
+        self.last_dt = dt
+        return dt
+
+    def check_finite(self, t: float) -> None:
+        """Raise NonFiniteError for the first non-finite evolved value."""
+        p = self.p
+        for f, _ in self.evolved:
+            a = getattr(p, f)
+            flat = _flat(a)
+            if not _all_finite(flat):
+                ncomp = int(np.prod(a.shape[1:])) if a.ndim > 1 else 1
+                i = int(first_nonfinite(flat, ncomp))
+                raise NonFiniteError(i, f, t, a[i].tolist() if a.ndim > 1 else float(a[i]))
