@@ -1,0 +1,529 @@
+"""Campaigns of impact simulations from a TOML file, run on dask.distributed, resumable.
+
+A campaign is the Cartesian product of materials x speeds x radii x angles x particle counts x
+seeds (one *group* each).  In mode ``"qdstar"`` every group is a Q_D* determination by the driver
+(:class:`sph.driver.QDStarSearch`): a chain of runs, each depending on the outcomes before it.
+In mode ``"explicit"`` every group gets a fixed list of Q values (absolute, or as multiples of the
+driver's first guess).  The file format is in ``docs/campaigns.md``; examples in ``examples/``.
+
+Execution.  Every run is one task (``_execute_run``) that runs the impact and writes its record
+AT ONCE, on the worker, to ``runs/<run_id>.nc`` (atomic: temp file + os.replace).  The client
+keeps one task in flight per unfinished group (groups run in parallel, so with at least as many
+groups as workers every worker is busy; a single Q_D* group is sequential by nature).  Each time a
+run finishes, the client feeds its record to its group, submits the group's next run, and
+rewrites ``results.nc`` (atomic) with every finished run of the campaign, in a deterministic order
+(group order, then Q).  A tqdm bar counts runs.
+
+Resume.  On start, the run files already in ``runs/`` are read; each group replays them through
+its search (the search is deterministic: the same records give the same next proposal), so a
+killed campaign continues where it stopped and never repeats a finished run.  Each run file
+carries a fingerprint of the settings that change its outcome (runner, end rule, scene options);
+a file with another fingerprint is an error, not silently reused.
+
+Executors: ``"dask"`` (default; a LocalCluster of ``n_workers`` = CPU count processes with
+``threads_per_worker`` = 1, or an existing scheduler by address), and ``"serial"`` (in-process, for
+tests and debugging).
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import itertools
+import json
+import math
+import os
+import sys
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from qdstar.results import VARIABLES, read_results, results_dataset, write_atomic
+from qdstar.tables import material as _material
+from qdstar.units import parse_quantity
+
+from .driver import QDStarSearch, guess_qdstar
+from .run import EndRule, ImpactSpec, SyntheticRunner, run_impact
+
+__all__ = [
+    "Campaign",
+    "load_campaign",
+    "parse_campaign",
+    "run_campaign",
+    "make_runner",
+    "record_to_dataset",
+    "read_run_file",
+    "main",
+]
+
+#: per-run variables beyond docs/results_format.md kept in run files and results.nc
+EXTRA_VARIABLES = {
+    "n_steps": ("i8", "1", "time steps of the run"),
+    "end_reason": ("str", "1", "why the run stopped (steady, time_cap, synthetic)"),
+}
+
+_CAMPAIGN_KEYS = {"name", "mode", "materials", "impactor_material", "speeds", "radii", "angles",
+                  "n_target", "n_impactor", "seeds", "Q", "Q_over_guess"}
+_TOP_KEYS = {"campaign", "driver", "end_rule", "runner", "scene", "cluster"}
+
+
+@dataclass
+class Campaign:
+    """A parsed, validated campaign (CGS; angles in degrees).
+
+    groups : base specs, one per group (impactor mass is a placeholder).
+    mode : "qdstar" or "explicit".
+    q_list, q_over_guess : explicit-mode Q values (erg/g) or multiples of the first guess.
+    driver : keyword arguments of QDStarSearch.
+    runner : runner configuration, {"kind": "sph"} or {"kind": "synthetic", ...}.
+    cluster : LocalCluster options (n_workers, threads_per_worker, processes).
+    """
+
+    name: str
+    mode: str
+    groups: list
+    q_list: tuple = ()
+    q_over_guess: tuple = ()
+    driver: dict = field(default_factory=dict)
+    runner: dict = field(default_factory=lambda: {"kind": "sph"})
+    cluster: dict = field(default_factory=dict)
+    scene: dict = field(default_factory=dict)
+    end_rule: EndRule = field(default_factory=EndRule)
+
+    @property
+    def fingerprint(self) -> str:
+        """Hash of the settings that change a run's outcome for a given run_id."""
+        payload = json.dumps({"runner": self.runner, "scene": self.scene,
+                              "end_rule": self.end_rule.__dict__}, sort_keys=True, default=str)
+        return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+    def explicit_specs(self, gi: int) -> list[ImpactSpec]:
+        """Explicit-mode specs of group ``gi`` (in the order given)."""
+        base = self.groups[gi]
+        qs = list(self.q_list)
+        if self.q_over_guess:
+            g = guess_qdstar(base.material, base.velocity, base.target_radius, base.angle)
+            qs += [x * g for x in self.q_over_guess]
+        mt = base.target_mass
+        return [base.with_impactor_mass(2.0 * q * mt / base.velocity**2) for q in qs]
+
+    def n_runs_estimate(self) -> int:
+        if self.mode == "explicit":
+            return len(self.groups) * (len(self.q_list) + len(self.q_over_guess))
+        return 3 * len(self.groups)
+
+
+# ----------------------------------------------------------------------------------------------
+# parsing
+# ----------------------------------------------------------------------------------------------
+def load_campaign(path) -> Campaign:
+    """Read and validate a campaign TOML file (ValueError with one clear line on bad input)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"campaign file {str(path)!r} does not exist")
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"campaign file {str(path)!r} is not valid TOML: {e}") from None
+    return parse_campaign(doc, source=str(path))
+
+
+def _list(v):
+    return list(v) if isinstance(v, (list, tuple)) else [v]
+
+
+def parse_campaign(doc: dict, source: str = "<dict>") -> Campaign:
+    """Validate a campaign given as a dict (the parsed TOML); see docs/campaigns.md."""
+    unknown = set(doc) - _TOP_KEYS
+    if unknown:
+        raise ValueError(f"{source}: unknown table(s) {sorted(unknown)}; allowed: {sorted(_TOP_KEYS)}")
+    c = doc.get("campaign")
+    if not isinstance(c, dict):
+        raise ValueError(f"{source}: missing [campaign] table")
+    unknown = set(c) - _CAMPAIGN_KEYS
+    if unknown:
+        raise ValueError(f"{source}: unknown key(s) {sorted(unknown)} in [campaign]; allowed: {sorted(_CAMPAIGN_KEYS)}")
+    for k in ("materials", "speeds", "radii", "angles"):
+        if k not in c or not _list(c[k]):
+            raise ValueError(f"{source}: [campaign] needs a non-empty '{k}'")
+    mode = c.get("mode", "qdstar")
+    if mode not in ("qdstar", "explicit"):
+        raise ValueError(f"{source}: mode={mode!r} is not allowed; use 'qdstar' or 'explicit'")
+    mats = [str(m).strip().lower() for m in _list(c["materials"])]
+    for m in mats:
+        _material(m)
+    imat = c.get("impactor_material")
+    if imat is not None:
+        try:
+            _material(imat)
+        except ValueError as e:
+            raise ValueError(str(e).replace("material=", "impactor_material=", 1)) from None
+    speeds = [parse_quantity(v, "velocity", "speeds") for v in _list(c["speeds"])]
+    radii = [parse_quantity(v, "length", "radii") for v in _list(c["radii"])]
+    angles = [parse_quantity(v, "angle", "angles") for v in _list(c["angles"])]
+    for v in speeds:
+        if v <= 0:
+            raise ValueError(f"{source}: speeds contains {v!r} cm/s; speeds must be > 0")
+    for r in radii:
+        if r <= 0:
+            raise ValueError(f"{source}: radii contains {r!r} cm; radii must be > 0")
+    for a in angles:
+        if not 0 <= a < 90:
+            raise ValueError(f"{source}: angles contains {a!r} deg; angles must satisfy 0 <= angle < 90")
+    n_t = _list(c.get("n_target", 42000))
+    for n in n_t:
+        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+            raise ValueError(f"{source}: n_target={n!r} is not allowed; need integers >= 1")
+    n_i = c.get("n_impactor")
+    if n_i is not None and (not isinstance(n_i, int) or isinstance(n_i, bool) or n_i < 1):
+        raise ValueError(f"{source}: n_impactor={n_i!r} is not allowed; need an integer >= 1")
+    seeds = _list(c.get("seeds", 0))
+    for s in seeds:
+        if not isinstance(s, int) or isinstance(s, bool) or s < 0:
+            raise ValueError(f"{source}: seeds contains {s!r}; need integers >= 0")
+    q_list, q_over = (), ()
+    if mode == "explicit":
+        q_list = tuple(parse_quantity(q, "specific_energy", "Q") for q in _list(c.get("Q", [])))
+        q_over = tuple(float(x) for x in _list(c.get("Q_over_guess", [])))
+        if not q_list and not q_over:
+            raise ValueError(f"{source}: mode 'explicit' needs 'Q' or 'Q_over_guess' in [campaign]")
+        for q in q_list + q_over:
+            if not (math.isfinite(q) and q > 0):
+                raise ValueError(f"{source}: Q values must be positive and finite, got {q!r}")
+    elif "Q" in c or "Q_over_guess" in c:
+        raise ValueError(f"{source}: 'Q'/'Q_over_guess' only apply to mode 'explicit'")
+
+    end_rule = _make(EndRule, doc.get("end_rule", {}), "end_rule", source)
+    scene = dict(doc.get("scene", {}))
+    runner = dict(doc.get("runner", {"kind": "sph"}))
+    runner.setdefault("kind", "sph")
+    make_runner(runner)  # validate now, before any work
+    driver = dict(doc.get("driver", {}))
+    allowed_driver = {"max_runs", "f_window", "max_step", "min_separation", "f_sigma", "s"}
+    bad = set(driver) - allowed_driver
+    if bad:
+        raise ValueError(f"{source}: unknown key(s) {sorted(bad)} in [driver]; allowed: {sorted(allowed_driver)}")
+    cluster = dict(doc.get("cluster", {}))
+    bad = set(cluster) - {"n_workers", "threads_per_worker", "processes"}
+    if bad:
+        raise ValueError(f"{source}: unknown key(s) {sorted(bad)} in [cluster]")
+
+    groups = []
+    for m, v, r, a, n, s in itertools.product(mats, speeds, radii, angles, n_t, seeds):
+        spec = ImpactSpec(material=m, impactor_material=imat, velocity=v, target_radius=r, angle=a,
+                          impactor_mass=1.0, n_target=n, n_impactor=n_i, seed=s, end_rule=end_rule,
+                          options=tuple(sorted(scene.items())))
+        groups.append(spec)
+    camp = Campaign(name=str(c.get("name", Path(source).stem)), mode=mode, groups=groups,
+                    q_list=q_list, q_over_guess=q_over, driver=driver, runner=runner,
+                    cluster=cluster, scene=scene, end_rule=end_rule)
+    if mode == "qdstar":
+        for g in groups:  # fail before any work when a group has no first guess
+            try:
+                QDStarSearch(g, **driver)
+            except (ValueError, TypeError) as e:
+                raise ValueError(f"{source}: group {g.material} {g.velocity / 1e5:g} km/s: {e}") from None
+    else:
+        for gi in range(len(groups)):
+            camp.explicit_specs(gi)
+    return camp
+
+
+def _make(cls, kw, table, source):
+    try:
+        return cls(**kw)
+    except TypeError as e:
+        raise ValueError(f"{source}: bad key in [{table}]: {e}") from None
+    except ValueError as e:
+        raise ValueError(f"{source}: [{table}] {e}") from None
+
+
+def make_runner(cfg: dict) -> Callable:
+    """Runner from its configuration: {"kind": "sph"} (the solver) or {"kind": "synthetic",
+    "model": "eq8"|"logistic", "scale": x (Q_D* = x times the driver's first guess), "s", "k",
+    "noise", "noise_seed", "sleep"} (a :class:`sph.run.SyntheticRunner`, for tests and demos)."""
+    from .driver import LawQDStar
+
+    cfg = dict(cfg)
+    kind = cfg.pop("kind", "sph")
+    if kind == "sph":
+        if cfg:
+            raise ValueError(f"runner kind 'sph' takes no options, got {sorted(cfg)}")
+        return None  # run_impact's default: the SPH solver
+    if kind == "synthetic":
+        scale = float(cfg.pop("scale", 1.0))
+        allowed = {"model", "s", "k", "noise", "noise_seed", "sleep", "fail_after"}
+        bad = set(cfg) - allowed
+        if bad:
+            raise ValueError(f"unknown synthetic runner option(s) {sorted(bad)}; allowed: scale, {', '.join(sorted(allowed))}")
+        return SyntheticRunner(LawQDStar(scale), **cfg)
+    raise ValueError(f"runner kind={kind!r} is not allowed; use 'sph' or 'synthetic'")
+
+
+# ----------------------------------------------------------------------------------------------
+# run files
+# ----------------------------------------------------------------------------------------------
+def record_to_dataset(recs, attrs: dict | None = None):
+    """Results Dataset of one record or a list of them (docs/results_format.md plus
+    :data:`EXTRA_VARIABLES`), built by ``qdstar.results.results_dataset``."""
+    recs = [recs] if isinstance(recs, dict) else list(recs)
+    ds = results_dataset([{k: r[k] for k in VARIABLES if k in r} for r in recs], attrs=attrs)
+    for name, (dtype, units, long_name) in EXTRA_VARIABLES.items():
+        if all(name in r for r in recs):
+            vals = [r[name] for r in recs]
+            arr = np.array([str(v) for v in vals], dtype=object) if dtype == "str" else np.array(vals, dtype=np.int64)
+            ds[name] = ("run", arr, {"units": units, "long_name": long_name})
+    return ds
+
+
+def read_run_file(path) -> tuple[dict, dict]:
+    """(record, attrs) of a one-run file written by :func:`_execute_run`."""
+    ds = read_results(path)
+    rec = {}
+    for name in list(VARIABLES) + list(EXTRA_VARIABLES):
+        if name in ds.variables:
+            v = ds[name].values[0]
+            rec[name] = v.item() if hasattr(v, "item") else v
+    return rec, dict(ds.attrs)
+
+
+def _execute_run(spec: ImpactSpec, runner_cfg, runs_dir: str, attrs: dict, threads: int = 1) -> dict:
+    """Task body: run one impact and write runs/<run_id>.nc atomically before returning its record."""
+    if threads:
+        try:
+            import numba
+
+            numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        except Exception:  # numba absent or threads fixed: run with what there is
+            pass
+    runner = runner_cfg if callable(runner_cfg) else make_runner(runner_cfg)
+    rec = run_impact(spec, runner)
+    write_atomic(record_to_dataset(rec, attrs), Path(runs_dir) / f"{rec['run_id']}.nc")
+    return rec
+
+
+# ----------------------------------------------------------------------------------------------
+# executors
+# ----------------------------------------------------------------------------------------------
+class _SerialPool:
+    """In-process executor with the two calls the campaign loop needs."""
+
+    def __init__(self):
+        self._queue = []
+
+    def submit(self, fn, *args):
+        self._queue.append((fn, args))
+        return len(self._queue) - 1
+
+    def done_iter(self):
+        while self._queue:
+            fn, args = self._queue.pop(0)
+            yield fn(*args)
+
+    def close(self):
+        pass
+
+
+class _DaskPool:
+    def __init__(self, scheduler=None, n_workers=None, threads_per_worker=1, processes=True):
+        from distributed import Client, LocalCluster, as_completed
+
+        self._as_completed = as_completed
+        self.cluster = None
+        if scheduler:
+            self.client = Client(scheduler)
+        else:
+            n = n_workers or os.cpu_count() or 1
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker,
+                                        processes=processes, dashboard_address=None)
+            self.client = Client(self.cluster)
+        self._ac = as_completed()
+
+    def submit(self, fn, *args):
+        fut = self.client.submit(fn, *args, pure=False)
+        self._ac.add(fut)
+        return fut
+
+    def done_iter(self):
+        for fut in self._ac:
+            yield fut.result()  # a failed task re-raises here: the campaign stops, files stay
+
+    def close(self):
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+# ----------------------------------------------------------------------------------------------
+# the campaign loop
+# ----------------------------------------------------------------------------------------------
+def run_campaign(campaign: Campaign, output, *, runs_dir=None, executor: str = "dask",
+                 scheduler: str | None = None, runner: Callable | None = None, progress: bool = True,
+                 log: Callable[[str], None] | None = None) -> dict:
+    """Run (or resume) ``campaign``; write run files and ``output`` (results.nc). CGS throughout.
+
+    runs_dir : where runs/<run_id>.nc go (default: ``runs/`` next to ``output``).
+    executor : "dask" (LocalCluster from ``campaign.cluster``, or ``scheduler`` address) or "serial".
+    runner : a callable replacing the configured runner (tests); must be picklable for dask.
+    Returns {"records": [...], "qdstar": [QDStarResult per group] (qdstar mode), "n_new": runs made}.
+    """
+    output = Path(output)
+    runs_dir = Path(runs_dir) if runs_dir is not None else output.parent / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    if executor not in ("dask", "serial"):
+        raise ValueError(f"executor={executor!r} is not allowed; use 'dask' or 'serial'")
+    fp = campaign.fingerprint
+    attrs = {"title": f"impact campaign {campaign.name}", "campaign_fingerprint": fp,
+             "source": "sph.campaign", "synthetic": "yes" if campaign.runner.get("kind") == "synthetic" else "no"}
+    runner_cfg = runner if runner is not None else campaign.runner
+    threads = int(campaign.cluster.get("threads_per_worker", 1))
+
+    existing = _load_existing(runs_dir, fp)
+    say = log or (lambda s: None)
+
+    # per-group state
+    searches = []
+    todo: list[list[ImpactSpec]] = []
+    done_records: dict[str, dict] = {}
+    order: dict[str, tuple] = {}
+    for gi, base in enumerate(campaign.groups):
+        if campaign.mode == "qdstar":
+            s = QDStarSearch(base, **campaign.driver)
+            while (spec := s.propose()) is not None and spec.run_id in existing:
+                rec = existing[spec.run_id]
+                s.tell(rec)
+                done_records[spec.run_id] = rec
+                order[spec.run_id] = (gi, rec["Q"])
+            searches.append(s)
+        else:
+            specs = campaign.explicit_specs(gi)
+            left = []
+            for spec in specs:
+                if spec.run_id in existing:
+                    done_records[spec.run_id] = existing[spec.run_id]
+                    order[spec.run_id] = (gi, existing[spec.run_id]["Q"])
+                else:
+                    left.append(spec)
+            todo.append(left)
+    n_resumed = len(done_records)
+    if n_resumed:
+        say(f"resuming: {n_resumed} finished runs found in {runs_dir}")
+        _write_results(done_records, order, output, attrs)
+
+    pool = _SerialPool() if executor == "serial" else _DaskPool(
+        scheduler, campaign.cluster.get("n_workers"), threads, campaign.cluster.get("processes", True))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=max(campaign.n_runs_estimate(), n_resumed), initial=n_resumed, unit="run",
+                   desc=campaign.name, file=sys.stderr)
+    in_flight: dict[str, int] = {}
+    n_new = 0
+
+    def submit(gi, spec):
+        in_flight[spec.run_id] = gi
+        pool.submit(_execute_run, spec, runner_cfg, str(runs_dir), attrs, threads)
+
+    try:
+        for gi in range(len(campaign.groups)):
+            if campaign.mode == "qdstar":
+                spec = searches[gi].propose()
+                if spec is not None:
+                    submit(gi, spec)
+            else:
+                for spec in todo[gi]:
+                    submit(gi, spec)
+        for rec in pool.done_iter():
+            gi = in_flight.pop(rec["run_id"])
+            done_records[rec["run_id"]] = rec
+            order[rec["run_id"]] = (gi, rec["Q"])
+            n_new += 1
+            if campaign.mode == "qdstar":
+                s = searches[gi]
+                s.tell(rec)
+                spec = s.propose()
+                if spec is not None:
+                    submit(gi, spec)
+            _write_results(done_records, order, output, attrs)
+            if bar is not None:
+                bar.total = max(bar.total, len(done_records) + len(in_flight))
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+        pool.close()
+
+    out = {"records": _ordered(done_records, order), "n_new": n_new, "n_resumed": n_resumed}
+    if campaign.mode == "qdstar":
+        out["qdstar"] = [s.result() for s in searches]
+    return out
+
+
+def _ordered(records: dict, order: dict) -> list[dict]:
+    return [records[k] for k in sorted(records, key=lambda k: (order[k], k))]
+
+
+def _write_results(records: dict, order: dict, output: Path, attrs: dict) -> None:
+    recs = _ordered(records, order)
+    ds = record_to_dataset(recs, attrs)
+    ds.attrs["history"] = f"written by sph.campaign from {len(recs)} run files"
+    write_atomic(ds, output)
+
+
+def _load_existing(runs_dir: Path, fingerprint: str) -> dict[str, dict]:
+    out = {}
+    for p in sorted(runs_dir.glob("*.nc")):
+        try:
+            rec, attrs = read_run_file(p)
+        except (ValueError, OSError) as e:
+            raise ValueError(f"run file {str(p)!r} is unreadable ({e}); delete it to redo that run") from None
+        if attrs.get("campaign_fingerprint") != fingerprint:
+            raise ValueError(
+                f"run file {str(p)!r} was made with other runner/scene/end-rule settings "
+                f"(fingerprint {attrs.get('campaign_fingerprint')!r} != {fingerprint!r}); "
+                f"use another runs directory")
+        out[rec["run_id"]] = rec
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# command line (also reached as `sph campaign`)
+# ----------------------------------------------------------------------------------------------
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="campaign TOML file (docs/campaigns.md)")
+    p.add_argument("-o", "--output", default="results.nc", help="results file (default results.nc)")
+    p.add_argument("--runs-dir", default=None, help="directory of per-run files (default: runs/ next to OUTPUT)")
+    p.add_argument("--scheduler", default=None, help="address of an existing dask scheduler (tcp://host:8786)")
+    p.add_argument("--executor", choices=("dask", "serial"), default="dask",
+                   help="dask (default) or serial (in-process, no cluster)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def execute(args) -> int:
+    camp = load_campaign(args.file)
+    out = run_campaign(camp, args.output, runs_dir=args.runs_dir, executor=args.executor,
+                       scheduler=args.scheduler, progress=not args.no_progress,
+                       log=lambda s: print(s, file=sys.stderr))
+    print(f"{len(out['records'])} runs in {args.output} ({out['n_new']} new, {out['n_resumed']} resumed)")
+    for res in out.get("qdstar", []):
+        print(res.summary())
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m sph.campaign", description="run a campaign of impacts")
+    add_arguments(p)
+    args = p.parse_args(argv)
+    try:
+        return execute(args)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,191 @@
+"""Campaigns (sph.campaign): TOML parsing, per-run files, results.nc, resume after a crash or SIGKILL.
+
+Synthetic runner (sph.run.SyntheticRunner): no SPH, so these tests check the bookkeeping exactly.
+"""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from qdstar.results import read_results, validate
+from sph.campaign import load_campaign, parse_campaign, read_run_file, run_campaign
+from sph.driver import LawQDStar
+from sph.run import SyntheticRunner
+
+ROOT = Path(__file__).resolve().parents[2]
+
+TOML = """
+[campaign]
+name = "unit"
+mode = "qdstar"
+materials = ["basalt"]
+speeds = ["3km/s"]
+radii = ["3m", "300m", "10km"]
+angles = [0, "45deg"]
+n_target = 1000
+seeds = [1]
+
+[runner]
+kind = "synthetic"
+model = "logistic"
+scale = 2.0
+noise = 0.02
+{extra}
+"""
+
+
+def write_toml(tmp_path, extra="", name="c.toml"):
+    p = tmp_path / name
+    p.write_text(TOML.format(extra=extra))
+    return p
+
+
+def comparable(ds: xr.Dataset) -> xr.Dataset:
+    """results.nc content that must not depend on interruptions: all variables (with their
+    attributes) but the wall-clock time; global attributes (history, timestamps) dropped."""
+    out = ds.drop_vars("wall_time")
+    out.attrs = {}
+    return out
+
+
+def test_parse_and_groups(tmp_path):
+    camp = load_campaign(write_toml(tmp_path))
+    assert camp.mode == "qdstar" and len(camp.groups) == 6
+    radii = sorted({g.target_radius for g in camp.groups})
+    assert radii == [300.0, 30000.0, 1e6]
+    assert sorted({g.angle for g in camp.groups}) == [0.0, 45.0]
+
+
+def test_qdstar_campaign_recovers_known_thresholds(tmp_path):
+    camp = load_campaign(write_toml(tmp_path))
+    out = run_campaign(camp, tmp_path / "results.nc", executor="serial", progress=False)
+    ds = read_results(tmp_path / "results.nc")
+    # every run is in results.nc and in its own file, units and long names present
+    assert ds.sizes["run"] == len(out["records"]) == len(list((tmp_path / "runs").glob("*.nc")))
+    assert validate(ds) == []
+    for v in ds.data_vars:
+        assert "units" in ds[v].attrs and "long_name" in ds[v].attrs
+    assert ds.attrs["synthetic"] == "yes"
+    for res, base in zip(out["qdstar"], camp.groups):
+        true = LawQDStar(2.0)(base)
+        assert res.converged
+        # noise sigma_f = 0.02 and |df/dlnQ| = 1/2 at Q_D*: sigma(ln Q_D*) ~ 0.04; 5 sigma bound
+        assert abs(np.log(res.qdstar / true)) < 0.2
+
+
+def test_explicit_mode(tmp_path):
+    extra = ""
+    text = TOML.format(extra=extra).replace('mode = "qdstar"', 'mode = "explicit"\nQ_over_guess = [0.5, 1.0, 2.0]')
+    p = tmp_path / "e.toml"
+    p.write_text(text)
+    camp = load_campaign(p)
+    out = run_campaign(camp, tmp_path / "r.nc", executor="serial", progress=False)
+    assert len(out["records"]) == 18 and out["n_new"] == 18
+    ds = read_results(tmp_path / "r.nc")
+    assert ds.sizes["run"] == 18 and validate(ds) == []
+
+
+def test_crash_then_resume_equals_uninterrupted(tmp_path):
+    camp = load_campaign(write_toml(tmp_path))
+    ref = run_campaign(camp, tmp_path / "ref" / "results.nc", executor="serial", progress=False)
+    n_total = len(ref["records"])
+    crashing = SyntheticRunner(LawQDStar(2.0), model="logistic", noise=0.02, fail_after=7)
+    with pytest.raises(RuntimeError, match="simulated failure"):
+        run_campaign(camp, tmp_path / "b" / "results.nc", executor="serial", progress=False, runner=crashing)
+    assert len(list((tmp_path / "b" / "runs").glob("*.nc"))) == 7
+    assert read_results(tmp_path / "b" / "results.nc").sizes["run"] == 7  # written after every run
+    counting = SyntheticRunner(LawQDStar(2.0), model="logistic", noise=0.02)
+    again = run_campaign(camp, tmp_path / "b" / "results.nc", executor="serial", progress=False, runner=counting)
+    assert again["n_resumed"] == 7 and again["n_new"] == n_total - 7 and counting.calls == n_total - 7
+    a = comparable(read_results(tmp_path / "ref" / "results.nc"))
+    b = comparable(read_results(tmp_path / "b" / "results.nc"))
+    xr.testing.assert_identical(a, b)
+    # a third start redoes nothing
+    third = run_campaign(camp, tmp_path / "b" / "results.nc", executor="serial", progress=False)
+    assert third["n_new"] == 0 and third["n_resumed"] == n_total
+
+
+def test_sigkill_on_dask_then_resume_equals_uninterrupted(tmp_path):
+    """A real `python -m sph.campaign` on a dask LocalCluster (2 workers, threads in-process so
+    SIGKILL takes the whole cluster down) killed after >= 3 finished runs, then restarted."""
+    extra = 'sleep = 0.3\n[cluster]\nn_workers = 2\nthreads_per_worker = 1\nprocesses = false\n'
+    toml = write_toml(tmp_path, extra)
+    camp = load_campaign(toml)
+    ref = run_campaign(camp, tmp_path / "ref" / "results.nc", executor="serial", progress=False)
+    n_total = len(ref["records"])
+
+    out = tmp_path / "k" / "results.nc"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(ROOT / ".numba_cache"))
+    proc = subprocess.Popen([sys.executable, "-m", "sph.campaign", str(toml), "-o", str(out), "--no-progress"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    runs = tmp_path / "k" / "runs"
+    t0 = time.monotonic()
+    try:
+        while time.monotonic() - t0 < 120:
+            if runs.is_dir() and len(list(runs.glob("*.nc"))) >= 3:
+                break
+            if proc.poll() is not None:
+                pytest.fail(f"campaign ended before the kill: {proc.stderr.read().decode()[-500:]}")
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    n_done = len(list(runs.glob("*.nc")))
+    assert 3 <= n_done < n_total
+    counting = SyntheticRunner(LawQDStar(2.0), model="logistic", noise=0.02)
+    again = run_campaign(camp, out, executor="serial", progress=False, runner=counting)
+    assert again["n_resumed"] == n_done and counting.calls == n_total - n_done
+    a = comparable(read_results(tmp_path / "ref" / "results.nc"))
+    b = comparable(read_results(out))
+    xr.testing.assert_identical(a, b)
+
+
+def test_run_file_round_trip(tmp_path):
+    camp = load_campaign(write_toml(tmp_path))
+    out = run_campaign(camp, tmp_path / "results.nc", executor="serial", progress=False)
+    rec = out["records"][0]
+    back, attrs = read_run_file(tmp_path / "runs" / f"{rec['run_id']}.nc")
+    for k, v in rec.items():
+        assert back[k] == v, k
+    assert attrs["campaign_fingerprint"] == camp.fingerprint
+
+
+def test_other_settings_refuse_old_run_files(tmp_path):
+    camp = load_campaign(write_toml(tmp_path))
+    run_campaign(camp, tmp_path / "results.nc", executor="serial", progress=False)
+    other = load_campaign(write_toml(tmp_path, "s = 0.7", name="d.toml"))
+    with pytest.raises(ValueError, match="other runner/scene/end-rule settings"):
+        run_campaign(other, tmp_path / "results.nc", executor="serial", progress=False)
+
+
+@pytest.mark.parametrize("edit,match", [
+    (('radii = ["3m", "300m", "10km"]', 'radii = ["-3m"]'), "radii"),
+    (('materials = ["basalt"]', 'materials = ["cheese"]'), "material='cheese'"),
+    (('angles = [0, "45deg"]', 'angles = [90]'), "0 <= angle < 90"),
+    (('n_target = 1000', 'n_target = 0'), "n_target=0"),
+    (('mode = "qdstar"', 'mode = "bogus"'), "mode='bogus'"),
+    (('speeds = ["3km/s"]', 'speeds = ["3 furlong/s"]'), "speeds"),
+    (('kind = "synthetic"', 'kind = "magic"'), "runner kind='magic'"),
+])
+def test_bad_campaign_files(tmp_path, edit, match):
+    text = TOML.format(extra="").replace(*edit)
+    with pytest.raises(ValueError, match=match):
+        parse_campaign(__import__("tomllib").loads(text))
+
+
+def test_cli_bad_file_one_line(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text(TOML.format(extra="").replace('radii = ["3m", "300m", "10km"]', 'radii = ["-3m"]'))
+    r = subprocess.run([sys.executable, "-m", "sph.campaign", str(p), "-o", str(tmp_path / "r.nc")],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode != 0
+    assert len(r.stderr.strip().splitlines()) == 1 and "radii" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "r.nc").exists() and not (tmp_path / "runs").exists()
