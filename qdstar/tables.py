@@ -92,23 +92,42 @@ class Material:
         return (self.A / self.rho0) ** 0.5
 
 
+EXTRA_MATERIALS = "extra_materials.csv"
+
+
+def _extra_materials() -> dict:
+    """Rows of ``data/extra_materials.csv`` (materials outside the paper, all columns), by name."""
+    try:
+        return {r["material"]: r for r in read_table(EXTRA_MATERIALS)}
+    except FileNotFoundError:
+        return {}
+
+
 def material_names() -> tuple[str, ...]:
-    """Names of the materials that have both Table I and Table II entries."""
+    """Names of the materials that have both Table I and Table II entries, then the extra ones."""
     t1 = {r["material"] for r in read_table("table1_material_constants.csv")}
     t2 = {r["material"] for r in read_table("table2_tillotson.csv")}
-    return tuple(sorted(t1 & t2))
+    paper = sorted(t1 & t2)
+    return tuple(paper + sorted(set(_extra_materials()) - set(paper)))
 
 
 @lru_cache(maxsize=None)
 def material(name: str) -> Material:
-    """The :class:`Material` called ``name`` (case-insensitive); ValueError lists the known ones."""
+    """The :class:`Material` called ``name`` (case-insensitive); ValueError lists the known ones.
+
+    Tables I-II materials first; others from ``data/extra_materials.csv`` (weibull_k, weibull_m
+    None when the material has no fracture model).
+    """
     key = str(name).strip().lower()
     t1 = {r["material"]: r for r in read_table("table1_material_constants.csv")}
     t2 = {r["material"]: r for r in read_table("table2_tillotson.csv")}
-    if key not in t1 or key not in t2:
+    if key in t1 and key in t2:
+        merged = {**t2[key], **t1[key]}
+    elif key in _extra_materials():
+        merged = _extra_materials()[key]
+    else:
         raise ValueError(
             f"material={name!r} is unknown; known materials: {', '.join(material_names())}"
         )
-    merged = {**t2[key], **t1[key]}
     kw = {f.name: merged[f.name] for f in fields(Material) if f.name != "name"}
     return Material(name=key, **kw)

@@ -1,0 +1,234 @@
+"""The largest gravitationally bound aggregate and the largest remnant (Sect. 3.3), CGS.
+
+Units of the binding test
+    Every intact fragment (``sph.fragments``) is one rigid *unit* - held together by strength, its
+    own self-gravity and spin do not enter its binding to the aggregate - and every particle in no
+    fragment (damaged, or outside the fragment search) is a unit of its own.  A unit has its mass
+    M_u, centre of mass X_u, velocity V_u and a softening radius: for a fragment its
+    equivalent-sphere radius sqrt(tr I / (1.2 M)) (exact for a uniform sphere), for a particle
+    ``particle_softening * h`` (default 0.5 h, about the radius (3 m / 4 pi rho)^(1/3) = 0.62 dx
+    of the particle's own volume when h = 1.2 dx).  Potentials use pytreegrav's M4-spline
+    softening with these radii as the compact support, so two units further apart than their radii
+    interact as point masses (exact for spheres).
+
+Iteration (the "well-known iterative procedure" of Sect. 3.3)
+    seed: the largest intact fragment if it has at least ``min_seed_particles`` particles, else the
+    unit at the minimum of the potential of all units.  Start with all units as members and the
+    seed's velocity as the reference velocity.  Each iteration computes, for every unit u, the
+    potential Phi_u of the current *members* (u itself excluded) and its energy
+    E_u = 1/2 M_u |V_u - V_agg|^2 + M_u Phi_u, with V_agg the members' centre-of-mass velocity (the
+    seed's at the first iteration); the new members are the units with E_u < 0 (and the seed).
+    Units can leave and rejoin; the iteration stops when the member set no longer changes
+    (``converged``) or after ``max_iter`` iterations.  ``n_iterations`` is reported (the paper:
+    5-10, with very few particles lost after the first 2-3).
+Connectedness
+    Finally friends-of-friends over the member particles with ``connect_length`` (default the
+    kernel support 2 max(h) over the members) gives ``n_connected_groups`` and ``connected_mass_fraction`` (mass in the largest connected
+    group / aggregate mass).  With ``require_connected=True`` the aggregate is cut to that group.
+    The default only reports it: a bound cloud that has not re-collapsed yet at the end of the
+    impact phase is still the future rubble pile.
+
+Potentials: ``pytreegrav.Potential`` / ``PotentialTarget`` with G = ``sph.lithostatic.G_CGS``;
+``method="bruteforce"`` (exact direct sum) for small N, ``"tree"`` (theta = 0.5) for large N; the
+default ``"adaptive"`` lets pytreegrav choose.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytreegrav
+
+from .fragments import find_fragments, friends_of_friends, group_moments
+from .lithostatic import G_CGS
+
+__all__ = ["BoundAggregate", "find_bound_aggregate", "largest_remnant", "unit_table"]
+
+
+@dataclass
+class BoundAggregate:
+    """The largest gravitationally bound aggregate (CGS).
+
+    members (N,) bool particle mask; mass g; position (3,) cm; velocity (3,) cm/s; spin (3,)
+    g cm^2/s and inertia (3,3) g cm^2 about its centre of mass; n_particles;
+    n_iterations, converged; seed ("fragment" or "potential_minimum") and seed_unit;
+    n_fragments: intact fragments among the members; largest_fragment: its index in the
+    fragments Dataset (-1 if none) and largest_fragment_mass g; n_connected_groups,
+    connected_mass_fraction, connect_length cm; history: member mass (g) after each iteration.
+    """
+
+    members: np.ndarray
+    mass: float
+    position: np.ndarray
+    velocity: np.ndarray
+    spin: np.ndarray
+    inertia: np.ndarray
+    n_particles: int
+    n_iterations: int
+    converged: bool
+    seed: str
+    seed_unit: int
+    n_fragments: int
+    largest_fragment: int
+    largest_fragment_mass: float
+    n_connected_groups: int
+    connected_mass_fraction: float
+    connect_length: float
+    history: list
+
+
+def unit_table(x, v, m, h, particle_fragment, n_fragments, particle_softening=0.5):
+    """Units of the binding test (see the module notes).
+
+    Returns (unit (N,) int64 particle -> unit; mass, pos, vel, soft per unit; n_units).  Units
+    0..n_fragments-1 are the fragments (in the fragments Dataset's order), then one per loose
+    particle.
+    """
+    pf = np.asarray(particle_fragment, dtype=np.int64)
+    unit = pf.copy()
+    loose = np.flatnonzero(pf < 0)
+    unit[loose] = n_fragments + np.arange(loose.size)
+    n_units = int(n_fragments + loose.size)
+    count, mass, pos, vel, _, inertia = group_moments(unit, n_units, m, x, v)
+    soft = np.zeros(n_units)
+    np.maximum.at(soft, unit, particle_softening * np.asarray(h, dtype=np.float64))
+    tr = np.trace(inertia, axis1=1, axis2=2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r_eq = np.sqrt(np.where(mass > 0, tr / (1.2 * mass), 0.0))
+    soft = np.maximum(soft, r_eq)
+    return unit, mass, pos, vel, soft, n_units
+
+
+def _potential(pos_t, pos_s, m_s, soft_t, soft_s, G, method, theta, same):
+    if pos_s.shape[0] == 0 or pos_t.shape[0] == 0:
+        return np.zeros(pos_t.shape[0])
+    if same:
+        if pos_s.shape[0] == 1:
+            return np.zeros(1)
+        return pytreegrav.Potential(pos_s, m_s, softening=soft_s, G=G, theta=theta, method=method)
+    return pytreegrav.PotentialTarget(pos_t, pos_s, m_s, softening_target=soft_t, softening_source=soft_s,
+                                      G=G, theta=theta, method=method)
+
+
+def _member_potential(members, pos, mass, soft, G, method, theta):
+    """Potential (erg/g) at every unit from the member units (self excluded)."""
+    phi = np.zeros(mass.shape[0])
+    mi = np.flatnonzero(members)
+    ni = np.flatnonzero(~members)
+    phi[mi] = _potential(pos[mi], pos[mi], mass[mi], soft[mi], soft[mi], G, method, theta, True)
+    if ni.size:
+        phi[ni] = _potential(pos[ni], pos[mi], mass[mi], soft[ni], soft[mi], G, method, theta, False)
+    return phi
+
+
+def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = G_CGS,
+                         min_seed_particles: int = 10, max_iter: int = 50,
+                         particle_softening: float = 0.5, method: str = "adaptive", theta: float = 0.5,
+                         connect_length: float | None = None, require_connected: bool = False,
+                         **fragment_kw) -> BoundAggregate:
+    """The largest gravitationally bound aggregate (see the module notes).
+
+    x, v (N, 3) cm, cm/s; m (N,) g; h (N,) cm.  ``fragments``: a Dataset of
+    :func:`sph.fragments.find_fragments` for these particles, or None to compute it from
+    ``damage`` (N,) (``fragment_kw`` go to find_fragments); with neither, every particle is a unit.
+    ``connect_length`` (cm) for the connectedness check defaults to 2 * max(h) over the members.
+    """
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    v = np.ascontiguousarray(v, dtype=np.float64)
+    m = np.ascontiguousarray(m, dtype=np.float64)
+    h = np.ascontiguousarray(h, dtype=np.float64)
+    n = m.shape[0]
+    if n < 1 or x.shape != (n, 3) or v.shape != (n, 3) or h.shape != (n,):
+        raise ValueError(f"x, v, m, h have shapes {x.shape}, {v.shape}, {m.shape}, {h.shape}; expected (N,3), (N,3), (N,), (N,) with N >= 1")
+    if not (math.isfinite(G) and G > 0):
+        raise ValueError(f"G={G!r} must be a finite number > 0 (cm^3 g^-1 s^-2)")
+    if not (isinstance(max_iter, int) and max_iter >= 1):
+        raise ValueError(f"max_iter={max_iter!r} must be an integer >= 1")
+    if method not in ("adaptive", "tree", "bruteforce"):
+        raise ValueError(f"method={method!r} is not allowed; use 'adaptive', 'tree' or 'bruteforce'")
+    if fragments is None and damage is not None:
+        fragments = find_fragments(x, v, m, damage, h, **fragment_kw)
+    if fragments is None:
+        pf, n_frag, frag_count = np.full(n, -1, dtype=np.int64), 0, np.zeros(0, dtype=np.int64)
+    else:
+        pf = fragments["particle_fragment"].values
+        if pf.shape != (n,):
+            raise ValueError(f"fragments describe {pf.shape[0]} particles, but {n} were given")
+        n_frag = int(fragments.sizes["fragment"])
+        frag_count = fragments["n_particles"].values
+
+    unit, umass, upos, uvel, usoft, n_units = unit_table(x, v, m, h, pf, n_frag, particle_softening)
+
+    # ---- seed
+    if n_frag > 0 and frag_count[0] >= min_seed_particles:
+        seed_kind, seed_unit = "fragment", 0
+    else:
+        phi_all = _member_potential(np.ones(n_units, bool), upos, umass, usoft, G, method, theta)
+        seed_unit = int(np.argmin(phi_all))
+        seed_kind = "potential_minimum"
+
+    members = np.ones(n_units, dtype=bool)
+    v_ref = uvel[seed_unit].copy()
+    history = []
+    converged = False
+    it = 0
+    for it in range(1, max_iter + 1):
+        phi = _member_potential(members, upos, umass, usoft, G, method, theta)
+        dv = uvel - v_ref
+        e = 0.5 * np.einsum("ij,ij->i", dv, dv) + phi  # per unit mass
+        new = e < 0.0
+        new[seed_unit] = True
+        changed = not np.array_equal(new, members)
+        members = new
+        mm = umass[members]
+        v_ref = (mm[:, None] * uvel[members]).sum(axis=0) / mm.sum()
+        history.append(float(mm.sum()))
+        if not changed:
+            converged = True
+            break
+
+    pmask = members[unit]
+    # ---- connectedness
+    if connect_length is None:
+        connect_length = 2.0 * float(h[pmask].max())
+    labels, ng = friends_of_friends(x, float(connect_length), pmask)
+    if ng:
+        cmass = np.bincount(labels[pmask], weights=m[pmask], minlength=ng)
+        big = int(np.argmax(cmass))
+        frac = float(cmass[big] / cmass.sum())
+        if require_connected and ng > 1:
+            pmask = labels == big
+    else:
+        frac = 1.0
+    lab = np.where(pmask, 0, -1).astype(np.int64)
+    _, mass, com, vcom, spin, inertia = group_moments(lab, 1, m, x, v)
+    in_frags = np.unique(pf[pmask & (pf >= 0)])
+    lf = int(in_frags.min()) if in_frags.size else -1  # fragments are sorted by mass
+    lf_mass = float(fragments["mass"].values[lf]) if lf >= 0 else 0.0
+    return BoundAggregate(
+        members=pmask, mass=float(mass[0]), position=com[0], velocity=vcom[0], spin=spin[0],
+        inertia=inertia[0], n_particles=int(pmask.sum()), n_iterations=it, converged=converged,
+        seed=seed_kind, seed_unit=seed_unit, n_fragments=int(in_frags.size), largest_fragment=lf,
+        largest_fragment_mass=lf_mass, n_connected_groups=int(ng), connected_mass_fraction=frac,
+        connect_length=float(connect_length), history=history,
+    )
+
+
+def largest_remnant(fragments, aggregate: BoundAggregate | None, target_com_velocity) -> dict:
+    """Largest remnant = the bound aggregate or the largest intact fragment, whichever is heavier.
+
+    Returns kind ("aggregate", "fragment" or "none"), mass g, velocity (3,) cm/s, speed cm/s
+    relative to ``target_com_velocity`` (the target's initial centre-of-mass velocity, cm/s), and
+    largest_intact_fragment_mass g (of all fragments).
+    """
+    v0 = np.asarray(target_com_velocity, dtype=np.float64).reshape(3)
+    lif = float(fragments["mass"].values[0]) if fragments is not None and fragments.sizes["fragment"] else 0.0
+    if aggregate is not None and aggregate.mass >= lif and aggregate.mass > 0:
+        kind, mass, vel = "aggregate", aggregate.mass, np.asarray(aggregate.velocity)
+    elif lif > 0:
+        kind, mass, vel = "fragment", lif, fragments["velocity"].values[0]
+    else:
+        kind, mass, vel = "none", 0.0, v0
+    return {"kind": kind, "mass": float(mass), "velocity": vel.copy(),
+            "speed": float(np.linalg.norm(vel - v0)), "largest_intact_fragment_mass": lif}
