@@ -170,9 +170,11 @@ def parse_campaign(doc: dict, source: str = "<dict>") -> Campaign:
     for r in radii:
         if r <= 0:
             raise ValueError(f"{source}: radii contains {r!r} cm; radii must be > 0")
+    from .scenarios import MAX_ANGLE
+
     for a in angles:
-        if not 0 <= a < 90:
-            raise ValueError(f"{source}: angles contains {a!r} deg; angles must satisfy 0 <= angle < 90")
+        if not 0 <= a <= MAX_ANGLE:
+            raise ValueError(f"{source}: angles contains {a!r} deg; angles must satisfy 0 <= angle <= {MAX_ANGLE:g}")
     n_t = _list(c.get("n_target", 42000))
     for n in n_t:
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:

@@ -202,7 +202,7 @@ class ImpactSpec:
     material, impactor_material : names in the Tables I-II data (``qdstar.tables.material_names``).
     velocity : impact speed, cm/s (> 0).
     target_radius : cm (> 0).
-    angle : degrees, 0 <= angle < 90 (the scene builder may restrict further, e.g. <= 85).
+    angle : degrees, 0 <= angle <= 85 (``sph.scenarios.MAX_ANGLE``).
     impactor_mass : g (> 0).  Use :meth:`from_Q` to give Q = m_p v^2 / (2 M_t) instead.
     n_target : target particles (>= 1; the paper used 42,000).
     n_impactor : impactor particles, or None for the scene builder's rule (Sect. 3.4: 800 at
@@ -241,9 +241,12 @@ class ImpactSpec:
         _positive("velocity", self.velocity, "cm/s")
         _positive("target_radius", self.target_radius, "cm")
         _positive("impactor_mass", self.impactor_mass, "g")
+        from .scenarios import MAX_ANGLE  # the scene builder's limit (85 deg)
+
         a = self.angle
-        if not (isinstance(a, (int, float)) and math.isfinite(a) and 0.0 <= a < 90.0):
-            raise ValueError(f"angle={a!r} is not allowed; the impact angle must satisfy 0 <= angle < 90 degrees")
+        if not (isinstance(a, (int, float)) and math.isfinite(a) and 0.0 <= a <= MAX_ANGLE):
+            raise ValueError(f"angle={a!r} is not allowed; the impact angle must satisfy "
+                             f"0 <= angle <= {MAX_ANGLE:g} degrees from the surface normal")
         if not _is_int(self.n_target) or self.n_target < 1:
             raise ValueError(f"n_target={self.n_target!r} is not allowed; need an integer >= 1 (target particles)")
         if self.n_impactor is not None and (not _is_int(self.n_impactor) or self.n_impactor < 1):

@@ -169,7 +169,7 @@ def test_other_settings_refuse_old_run_files(tmp_path):
 @pytest.mark.parametrize("edit,match", [
     (('radii = ["3m", "300m", "10km"]', 'radii = ["-3m"]'), "radii"),
     (('materials = ["basalt"]', 'materials = ["cheese"]'), "material='cheese'"),
-    (('angles = [0, "45deg"]', 'angles = [90]'), "0 <= angle < 90"),
+    (('angles = [0, "45deg"]', 'angles = [90]'), "0 <= angle <= 85"),
     (('n_target = 1000', 'n_target = 0'), "n_target=0"),
     (('mode = "qdstar"', 'mode = "bogus"'), "mode='bogus'"),
     (('speeds = ["3km/s"]', 'speeds = ["3 furlong/s"]'), "speeds"),

@@ -1,0 +1,189 @@
+"""Command line: ``sph impact`` (one run), ``sph qdstar`` (one Q_D*), ``sph campaign`` (a TOML campaign).
+
+Registered into ``sph/cli.py`` by :func:`register`.  Quantities take units ("300m", "3km/s",
+"45deg", "1e7erg/g", "2kg"); bare numbers are CGS (angles in degrees).  Bad input ends the
+program with status 2 and one line on stderr, before any work.
+
+Examples::
+
+    sph impact --material basalt --velocity 3km/s --radius 3m --angle 45 --Q 2e7erg/g --n-target 5000
+    sph qdstar --material basalt --velocity 3km/s --radius 3m --angle 45 --n-target 5000 -o qd.nc
+    sph campaign examples/campaign_demo.toml -o results.nc [--scheduler tcp://host:8786]
+
+``--synthetic SCALE`` (impact, qdstar) swaps the SPH solver for :class:`sph.run.SyntheticRunner`
+with Q_D* = SCALE times the driver's first guess: a seconds-long check of the pipeline.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from qdstar.units import parse_quantity
+
+__all__ = ["register", "main"]
+
+
+def register(subparsers) -> None:
+    """Add the ``impact``, ``qdstar`` and ``campaign`` subcommands to an argparse subparsers object."""
+    p = subparsers.add_parser("impact", help="one impact simulation -> its record",
+                              description="Run one impact and print (or write) its record (CGS).")
+    _scene_args(p)
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--Q", help="specific impact energy m_p v^2 / (2 M_t), e.g. 1e7erg/g")
+    g.add_argument("--impactor-mass", help="impactor mass, e.g. 2kg")
+    p.add_argument("--snapshots", default=None, help="directory for snapshots (default: none)")
+    p.add_argument("--snapshot-every", type=int, default=0, help="steps between snapshots (0: final only)")
+    p.add_argument("-o", "--output", default=None, help="write the record as a one-run results file (.nc)")
+    p.add_argument("--json", action="store_true", help="print the record as JSON")
+    p.set_defaults(func=_safe(_impact))
+
+    p = subparsers.add_parser("qdstar", help="Q_D* of one (material, speed, radius, angle)",
+                              description="Search impactor masses bracketing f = 0.5, fit the Section 4.1 parabola.")
+    _scene_args(p)
+    p.add_argument("--max-runs", type=int, default=8, help="run budget (default 8)")
+    p.add_argument("--q-guess", default=None, help="first guess of Q_D* (default: Table III law x angle factor)")
+    p.add_argument("-o", "--output", default="qdstar_results.nc", help="results file of the runs")
+    p.add_argument("--runs-dir", default=None, help="per-run files (default: runs/ next to OUTPUT); resumes")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=_safe(_qdstar))
+
+    from .campaign import add_arguments, execute
+
+    p = subparsers.add_parser("campaign", help="run a TOML campaign -> results.nc (resumable)",
+                              description="Run a campaign (docs/campaigns.md) on dask.distributed.")
+    add_arguments(p)
+    p.set_defaults(func=_safe(execute))
+
+
+def _scene_args(p):
+    p.add_argument("--material", default="basalt", help="target material (Tables I-II), default basalt")
+    p.add_argument("--impactor-material", default=None, help="impactor material (default: the target's)")
+    p.add_argument("--velocity", required=True, help="impact speed, e.g. 3km/s")
+    p.add_argument("--radius", required=True, help="target radius, e.g. 300m")
+    p.add_argument("--angle", default="0", help="impact angle from the surface normal, degrees (0 <= angle <= 85)")
+    p.add_argument("--n-target", type=int, default=42000, help="target particles (default 42000, the paper's)")
+    p.add_argument("--n-impactor", type=int, default=None, help="impactor particles (default: Sect. 3.4 rule)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (flaws, lattice)")
+    p.add_argument("--synthetic", type=float, default=None, metavar="SCALE",
+                   help="use the synthetic runner (Q_D* = SCALE x first guess) instead of SPH")
+
+
+def _safe(fn):
+    """Wrap a handler: ValueError (bad input) -> one line on stderr, exit status 2."""
+    def run(args):
+        try:
+            return int(fn(args) or 0)
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+    run.__name__ = fn.__name__
+    return run
+
+
+def _base_spec(args, impactor_mass=1.0):
+    from .run import ImpactSpec
+
+    return ImpactSpec(
+        material=args.material, impactor_material=args.impactor_material,
+        velocity=parse_quantity(args.velocity, "velocity", "velocity"),
+        target_radius=parse_quantity(args.radius, "length", "radius"),
+        angle=parse_quantity(args.angle, "angle", "angle"),
+        impactor_mass=impactor_mass, n_target=args.n_target, n_impactor=args.n_impactor, seed=args.seed)
+
+
+def _runner(args):
+    if args.synthetic is None:
+        return None
+    from .campaign import make_runner
+
+    if not args.synthetic > 0:
+        raise ValueError(f"--synthetic={args.synthetic!r} must be > 0")
+    return make_runner({"kind": "synthetic", "scale": args.synthetic})
+
+
+def _impact(args) -> int:
+    from .run import run_impact
+
+    base = _base_spec(args)
+    if args.Q is not None:
+        q = parse_quantity(args.Q, "specific_energy", "Q")
+        if not q > 0:
+            raise ValueError(f"Q={args.Q!r} must be > 0 (erg/g)")
+        spec = base.with_impactor_mass(2.0 * q * base.target_mass / base.velocity**2)
+    else:
+        spec = base.with_impactor_mass(parse_quantity(args.impactor_mass, "mass", "impactor_mass"))
+    spec.validate()
+    if args.snapshot_every < 0:
+        raise ValueError(f"--snapshot-every={args.snapshot_every} must be >= 0")
+    runner = _runner(args)
+    kw = {} if runner is not None else {"snapshots": args.snapshots, "snapshot_every": args.snapshot_every}
+    rec = run_impact(spec, runner, **kw)
+    if args.output:
+        from qdstar.results import write_atomic
+
+        from .campaign import record_to_dataset
+
+        write_atomic(record_to_dataset(rec), Path(args.output))
+    if args.json:
+        print(json.dumps(rec, indent=1))
+    else:
+        print(f"{rec['run_id']}: Q = {rec['Q']:.4g} erg/g, M_lr/M_t = "
+              f"{rec['largest_remnant_mass'] / rec['target_mass']:.4g}, M_lif/M_t = "
+              f"{rec['largest_intact_fragment_mass'] / rec['target_mass']:.4g}, v_lr = "
+              f"{rec['largest_remnant_speed']:.4g} cm/s, {rec['n_steps']} steps to t = {rec['end_time']:.4g} s "
+              f"({rec['end_reason']}), wall {rec['wall_time']:.3g} s")
+    return 0
+
+
+def _qdstar(args) -> int:
+    from .campaign import Campaign, run_campaign
+    from .driver import QDStarSearch
+
+    base = _base_spec(args)
+    driver = {"max_runs": args.max_runs}
+    if args.q_guess is not None:
+        driver["q_guess"] = parse_quantity(args.q_guess, "specific_energy", "q_guess")
+    QDStarSearch(base, **driver)  # validates before any work
+    runner_cfg = {"kind": "sph"} if args.synthetic is None else {"kind": "synthetic", "scale": args.synthetic}
+    _runner(args)
+    camp = Campaign(name="qdstar", mode="qdstar", groups=[base], driver=driver, runner=runner_cfg,
+                    end_rule=base.end_rule)
+    out = run_campaign(camp, args.output, runs_dir=args.runs_dir, executor="serial", progress=True,
+                       log=lambda s: print(s, file=sys.stderr))
+    res = out["qdstar"][0]
+    if args.json:
+        d = {k: getattr(res, k) for k in ("material", "velocity", "target_radius", "angle", "target_mass",
+                                          "qdstar", "qdstar_err", "m_lif", "m_lif_fraction", "converged",
+                                          "n_runs", "message")}
+        d["law_qdstar_mean"] = _law_mean(res)
+        print(json.dumps(d, indent=1))
+    else:
+        print(res.summary())
+        lm = _law_mean(res)
+        if lm is not None:
+            print(f"Table III Qbar_D*(R) = {lm:.4g} erg/g; Q_D*/Qbar_D* = {res.qdstar / lm:.3g}")
+    return 0 if res.converged else 1
+
+
+def _law_mean(res):
+    try:
+        from qdstar.laws import published_law
+
+        return published_law(res.material, res.velocity).qdstar(res.target_radius)
+    except ValueError:
+        return None
+
+
+def main(argv=None) -> int:
+    """Stand-alone entry (``python -m sph.impact_cli impact ...``) until ``sph/cli.py`` lists this module."""
+    ap = argparse.ArgumentParser(prog="sph")
+    sub = ap.add_subparsers(dest="command", required=True)
+    register(sub)
+    args = ap.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
