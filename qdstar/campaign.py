@@ -8,8 +8,9 @@ Steps, for each (material, velocity):
    Q_D* is finite, with the propagated error sqrt(sum w_i^2 sigma_i^2);
 3. the Eq. 6 fit (:func:`qdstar.fitting.fit_threshold_law`) of the means vs radius, weighted by
    their errors when all are finite (unweighted otherwise), with R_weak (Eq. 7);
-4. the Eq. 8 slope s (:func:`qdstar.remnant.fit_slope`) from all runs, Q normalised by their
-   group's Q_D*;
+4. the Eq. 8 slope s from the intercepts of per-group straight lines
+   (:func:`qdstar.remnant.fit_slope_groups`, unbiased), and for comparison the paper-style
+   regression of f on Q/Q_D* of all runs (:func:`qdstar.remnant.fit_slope`, biased low);
 5. the ejection-speed fits of Section 4.4 (:func:`qdstar.remnant.fit_ejection_speed`).
 
 The target density of Eq. 6 is taken from the runs: median of M_pb / (4/3 pi R_pb^3).
@@ -29,7 +30,7 @@ import xarray as xr
 
 from .fitting import PARAMS, LawFit, fit_threshold_law
 from .parabola import ThresholdFit, fit_threshold
-from .remnant import fit_ejection_speed, fit_slope
+from .remnant import fit_ejection_speed, fit_slope, fit_slope_groups
 from .results import GROUP, group_indices, validate
 from .shoemaker import shoemaker_weights
 
@@ -53,7 +54,7 @@ def _attrs(units, long_name):
 
 
 def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float | None = 0.05,
-                 bootstrap: int = 0, seed: int = 0, absolute_sigma: bool = False,
+                 bootstrap: int = 0, seed: int = 0, error_scale: str | None = None,
                  check: bool = True) -> CampaignFit:
     """Analyse a results Dataset (see module docstring).
 
@@ -61,7 +62,7 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
     f_sigma : assumed 1-sigma error of each run's M_lr/M_pb for the parabola's Q_D* error (None:
         estimated from the residuals where a group has > 3 runs, else NaN, and the Eq. 6 fit is
         then unweighted).
-    bootstrap, seed, absolute_sigma : passed to :func:`qdstar.fitting.fit_threshold_law`.
+    bootstrap, seed, error_scale : passed to :func:`qdstar.fitting.fit_threshold_law`.
     check : run :func:`qdstar.results.validate` first and raise ValueError (one line, all problems
         joined by "; ") if it reports anything.
     """
@@ -75,8 +76,10 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
     q_all = results["Q"].values
     out = CampaignFit(dataset=xr.Dataset())
     qstar_run = np.full(q_all.size, math.nan)
+    group_of_run = np.full(q_all.size, -1, dtype=np.int64)
     rows = []
-    for key, idx in group_indices(results, GROUP):
+    for gi, (key, idx) in enumerate(group_indices(results, GROUP)):
+        group_of_run[idx] = gi
         mat, vel, rad, ang = key
         label = f"{mat} {float(vel) / 1e5:g} km/s R={float(rad):g} cm angle={float(ang):g} deg"
         fit = fit_threshold(q_all[idx], f_all[idx], lif_all[idx], f_sigma=f_sigma, label=label, warn=False)
@@ -125,16 +128,21 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
         qb = np.array([x[2] for x in m])
         sb = np.array([x[3] for x in m])
         try:
-            sl = fit_slope(q_all[idx] / qstar_run[idx], f_all[idx])
+            sl = fit_slope_groups(q_all[idx], f_all[idx], group_of_run[idx])
         except ValueError as exc:
             sl = {"s": math.nan, "s_sigma": math.nan, "n": 0, "rms": math.nan}
             out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: Eq. 8 slope not fitted ({exc})")
+        try:
+            pooled = fit_slope(q_all[idx] / qstar_run[idx], f_all[idx])
+        except ValueError:
+            pooled = {"s": math.nan, "s_sigma": math.nan}
+        sl["s_pooled"], sl["s_pooled_sigma"] = pooled["s"], pooled["s_sigma"]
         out.slopes[mv] = sl
         if r.size < 4:
             out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: only {r.size} radii, Eq. 6 needs >= 4; not fitted")
         else:
             sig = sb if np.all(np.isfinite(sb) & (sb > 0)) else None
-            out.laws[mv] = fit_threshold_law(r, qb, rho=rho, sigma=sig, absolute_sigma=absolute_sigma,
+            out.laws[mv] = fit_threshold_law(r, qb, rho=rho, sigma=sig, error_scale=error_scale,
                                              bootstrap=bootstrap, seed=seed, material=mv[0], velocity=mv[1],
                                              s=sl["s"] if np.isfinite(sl["s"]) else None)
         out.ejection[mv] = fit_ejection_speed(results["target_radius"].values[idx], f_all[idx],
@@ -210,8 +218,13 @@ def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma) ->
         "r_weak_sigma": lawvar(lambda lf, mv: lf.r_weak_sigma, "cm", "1-sigma error of r_weak"),
         "chi2": lawvar(lambda lf, mv: lf.chi2, "1", "weighted chi-square of the Eq. 6 fit in ln Q"),
         "dof": lawvar(lambda lf, mv: lf.dof, "1", "degrees of freedom of the Eq. 6 fit"),
-        "s": ("law", np.array([out.slopes[mv]["s"] for mv in lk]), A("1", "slope s of Eq. 8 fitted to the runs")),
+        "s": ("law", np.array([out.slopes[mv]["s"] for mv in lk]),
+              A("1", "slope s of Eq. 8 from per-group line intercepts (qdstar.remnant.fit_slope_groups)")),
         "s_sigma": ("law", np.array([out.slopes[mv]["s_sigma"] for mv in lk]), A("1", "1-sigma error of s")),
+        "s_pooled": ("law", np.array([out.slopes[mv].get("s_pooled", math.nan) for mv in lk]),
+                     A("1", "slope s of Eq. 8 regressing f on Q/Q_D* of all runs (biased low by noise)")),
+        "s_pooled_sigma": ("law", np.array([out.slopes[mv].get("s_pooled_sigma", math.nan) for mv in lk]),
+                           A("1", "1-sigma error of s_pooled (ignores the errors of Q_D*)")),
         "u0": ("law", np.array([float(out.ejection[mv]["u0"]) for mv in lk]),
                A("1", "intercept of v_lr/v_esc = u0 + u1 M_lr/M_pb (R_pb >= 1 km)")),
         "u1": ("law", np.array([float(out.ejection[mv]["u1"]) for mv in lk]),

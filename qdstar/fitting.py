@@ -16,11 +16,17 @@ scipy.optimize.least_squares (Levenberg-Marquardt) refines the best start of a s
 no published law is needed as a start.
 
 Uncertainties.  ``cov(theta) = s^2 (J^T J)^-1`` with J the Jacobian of the weighted residuals at
-the optimum and s^2 = chi^2 / (n - 4) (``absolute_sigma=False``, the default: only the relative
-weights matter and the scale comes from the scatter) or s^2 = 1 (``absolute_sigma=True``: the
-sigma_i are trusted).  With n = 8 radii as in the paper there are only 4 degrees of freedom, so
-the scale is itself uncertain: a +-k sigma interval covers the truth with the Student-t
-probability of 4 degrees of freedom (k = 1: 63 %, 2: 88 %, 3: 96 %), not the Gaussian one.
+the optimum.  The scale s^2 (``error_scale``):
+
+``"chi2"``      s^2 = chi^2 / (n - 4): only the relative weights matter, the scale comes from the
+               scatter (curve_fit's absolute_sigma=False).  With n = 8 radii as in the paper there
+               are only 4 degrees of freedom, so the scale is itself uncertain: a +-k sigma
+               interval covers the truth with the Student-t probability of 4 degrees of freedom
+               (k = 1: 63 %, 2: 88 %, 3: 96 %), and a chance small chi^2 gives too small errors.
+``"absolute"``  s^2 = 1: the sigma_i are trusted (Gaussian coverage if they are right).
+``"max"``       s^2 = max(1, chi^2 / (n - 4)) (Birge-ratio inflation): never smaller than the
+               propagated errors, inflated when the data scatter more.  Default when ``sigma`` is
+               given; without ``sigma`` (unit weights) "chi2" is used.
 Errors of Q0 and B are reported both in ln (``*_sigma_ln``, what is fitted) and linear
 (delta method, sigma(Q0) = Q0 sigma(ln Q0)).  Optionally a residual bootstrap (``bootstrap=N``):
 leverage-corrected standardised residuals are resampled with replacement, added to the fitted
@@ -42,7 +48,7 @@ from scipy.optimize import least_squares, nnls
 
 from .laws import ThresholdLaw
 
-__all__ = ["LawFit", "fit_threshold_law", "r_weak_gradient", "PARAMS"]
+__all__ = ["LawFit", "fit_threshold_law", "r_weak_gradient", "PARAMS", "ERROR_SCALES"]
 
 PARAMS = ("ln_Q0", "ln_B", "a", "b")
 
@@ -123,7 +129,7 @@ class LawFit:
     radius: np.ndarray
     qbar: np.ndarray
     sigma_ln: np.ndarray
-    absolute_sigma: bool
+    error_scale: str
     bootstrap: dict | None = field(default=None)
 
     def sigma(self, name: str) -> float:
@@ -169,14 +175,17 @@ class LawFit:
                                    "param2": ("param2", list(PARAMS), {"units": "1", "long_name": "fit parameter"})})
         ds.attrs.update({"model": "Qbar_D* = Q0 R^a + B rho R^b (Benz & Asphaug 1999, Eq. 6)",
                          "fit": "weighted least squares in ln Q",
-                         "absolute_sigma": str(self.absolute_sigma).lower(),
+                         "error_scale": self.error_scale,
                          "material": L.material,
                          "velocity_cm_s": float(L.velocity) if L.velocity is not None else math.nan})
         return ds
 
 
+ERROR_SCALES = ("max", "chi2", "absolute")
+
+
 def fit_threshold_law(radius, qbar, *, rho: float, sigma=None, sigma_is_ln: bool = False,
-                      absolute_sigma: bool = False, bootstrap: int = 0, seed: int = 0,
+                      error_scale: str | None = None, bootstrap: int = 0, seed: int = 0,
                       material: str = "", velocity: float | None = None, s: float | None = None,
                       citation: str = "fit of Eq. 6 by qdstar.fitting") -> LawFit:
     """Fit Eq. 6 to Shoemaker-mean thresholds ``qbar`` (erg/g) at radii ``radius`` (cm).
@@ -185,7 +194,8 @@ def fit_threshold_law(radius, qbar, *, rho: float, sigma=None, sigma_is_ln: bool
     ----------
     rho : target density, g/cm^3 (enters the gravity term, Eq. 6).
     sigma : optional 1-sigma errors of ``qbar`` (erg/g), or of ln qbar if ``sigma_is_ln``.
-    absolute_sigma : scale the covariance by chi^2/dof (False) or not (True); module docstring.
+    error_scale : "max", "chi2" or "absolute" (module docstring); default "max" with ``sigma``,
+        "chi2" without.
     bootstrap : number of residual-bootstrap refits (0: none).
     seed : seed of the bootstrap's random generator.
     material, velocity (cm/s), s : labels copied into the returned law.
@@ -206,6 +216,10 @@ def fit_threshold_law(radius, qbar, *, rho: float, sigma=None, sigma_is_ln: bool
         raise ValueError(f"radius={r.tolist()} needs at least 4 distinct values")
     if bootstrap < 0:
         raise ValueError(f"bootstrap={bootstrap} must be >= 0")
+    if error_scale is None:
+        error_scale = "chi2" if sigma is None else "max"
+    if error_scale not in ERROR_SCALES:
+        raise ValueError(f"error_scale={error_scale!r} is unknown; allowed: {', '.join(ERROR_SCALES)}")
     if sigma is None:
         sig = np.ones_like(y)
     else:
@@ -228,10 +242,10 @@ def fit_threshold_law(radius, qbar, *, rho: float, sigma=None, sigma_is_ln: bool
         jtj_inv = np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
         jtj_inv = np.full((4, 4), math.nan)
-    if absolute_sigma:
+    if error_scale == "absolute":
         scale = 1.0
     elif dof > 0:
-        scale = chi2 / dof
+        scale = chi2 / dof if error_scale == "chi2" else max(1.0, chi2 / dof)
     else:
         scale = math.nan
         warnings.warn("Eq. 6 fit with 4 radii has no degrees of freedom: uncertainties are NaN",
@@ -270,4 +284,4 @@ def fit_threshold_law(radius, qbar, *, rho: float, sigma=None, sigma_is_ln: bool
                        s=s, uncertainties=unc)
     return LawFit(law=law, theta=theta, cov=cov, r_weak=r_w, r_weak_sigma=r_w_sig, chi2=chi2,
                   dof=dof, scale=scale, radius=r, qbar=y, sigma_ln=sig,
-                  absolute_sigma=absolute_sigma, bootstrap=boot)
+                  error_scale=error_scale, bootstrap=boot)

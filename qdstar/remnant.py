@@ -35,7 +35,7 @@ import numpy as np
 import scipy.constants as sc
 import xarray as xr
 
-__all__ = ["G_CGS", "largest_remnant_fraction", "q_ratio_for_fraction", "fit_slope",
+__all__ = ["G_CGS", "largest_remnant_fraction", "q_ratio_for_fraction", "fit_slope", "fit_slope_groups",
            "escape_speed", "fit_line", "fit_ejection_speed", "SlopeFit"]
 
 #: Newton's constant in cm^3 g^-1 s^-2 (CODATA via scipy.constants, SI * 1e3).
@@ -94,6 +94,49 @@ def fit_slope(q_ratio, f, f_range=(0.0, 1.0)) -> SlopeFit:
     resid = e + s * d
     rms = math.sqrt(float(np.sum(resid**2)) / (m.sum() - 1))
     return SlopeFit(s=s, s_sigma=rms / math.sqrt(sxx), n=int(m.sum()), rms=rms)
+
+
+def fit_slope_groups(Q, f, groups, f_range=(0.0, 1.0)) -> SlopeFit:
+    """Slope s of Eq. 8 from the intercepts of per-group straight lines (unbiased estimator).
+
+    If f = 0.5 - s (Q/Q* - 1) holds in a group, the straight line f = c + p Q through its runs
+    has intercept c = 0.5 + s at Q = 0, whatever Q* is.  So s_g = c_g - 0.5 needs no estimate of
+    Q*, and c_g is linear in the measured f: unbiased for unbiased f.  (Regressing f on Q/Q*_est
+    with Q*_est from the same runs, :func:`fit_slope`, is biased low by the errors in Q*_est, an
+    errors-in-variables attenuation of about 7 % for 10 % noise on f with three runs per group;
+    benchmarks/qdstar_coverage.py measures it.)
+
+    ``Q`` (erg/g), ``f`` and ``groups`` (any labels) are per run; runs with
+    f_range[0] < f < f_range[1] are used, groups need >= 2 such runs with distinct Q.  The groups'
+    s_g are averaged with weights 1 / (1/n_g + xbar_g^2 / Sxx_g) (the inverse variance of an
+    intercept in units where the group's mean Q is 1); s_sigma is the weighted standard error
+    from their scatter.
+    """
+    q = np.asarray(Q, dtype=float)
+    y = np.asarray(f, dtype=float)
+    g = np.asarray(groups)
+    if not (q.shape == y.shape == g.shape):
+        raise ValueError("Q, f and groups must have the same shape")
+    use = np.isfinite(q) & np.isfinite(y) & (y > f_range[0]) & (y < f_range[1]) & (q > 0)
+    sg, wg = [], []
+    for lab in np.unique(g[use]):
+        m = use & (g == lab)
+        if m.sum() < 2:
+            continue
+        x = q[m] / q[m].mean()
+        sxx = float(np.sum((x - x.mean()) ** 2))
+        if sxx <= 0:
+            continue
+        p, c = np.polyfit(x, y[m], 1)
+        sg.append(c - 0.5)
+        wg.append(1.0 / (1.0 / m.sum() + x.mean() ** 2 / sxx))
+    if len(sg) < 2:
+        raise ValueError(f"fit_slope_groups needs at least 2 groups with >= 2 runs inside f_range={f_range}")
+    sg, wg = np.array(sg), np.array(wg)
+    s = float(np.sum(wg * sg) / np.sum(wg))
+    var = float(np.sum(wg * (sg - s) ** 2) / np.sum(wg)) * len(sg) / (len(sg) - 1)
+    sig = math.sqrt(var * np.sum(wg**2)) / np.sum(wg)
+    return SlopeFit(s=s, s_sigma=float(sig), n=int(use.sum()), n_groups=len(sg), rms=math.sqrt(var))
 
 
 def escape_speed(mass, radius):

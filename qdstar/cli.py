@@ -1,0 +1,266 @@
+"""The ``qdstar`` command line.
+
+    qdstar fit RESULTS.nc [-o FIT.nc] [--plots DIR] [--method extend] [--f-sigma 0.05] [--bootstrap N]
+    qdstar threshold --material basalt --velocity 3km/s --radius 1km [--json]
+    qdstar table [--json]
+    qdstar validate RESULTS.nc
+
+Quantities accept units (``300m``, ``3km/s``); bare numbers are CGS.  Every error exits with
+status 2 and one line ``qdstar: error: ...`` on stderr, without a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import warnings
+
+__all__ = ["main", "table_rows"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line."""
+
+    def error(self, message):  # noqa: D401
+        raise _CLIError(f"{message} (see qdstar {self.prog.split()[-1]} --help)"
+                        if " " in self.prog else f"{message} (see qdstar --help)")
+
+
+class _CLIError(Exception):
+    pass
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="qdstar", description="Benz & Asphaug (1999) disruption thresholds: laws, tables, fits.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    f = sub.add_parser("fit", help="fit Q_D*, Eq. 6, R_weak, Eq. 8 and ejection speeds to a campaign results.nc")
+    f.add_argument("results", help="results.nc (docs/results_format.md)")
+    f.add_argument("-o", "--output", help="FIT.nc to write")
+    f.add_argument("--plots", metavar="DIR", help="write figures (PNG) into DIR")
+    f.add_argument("--method", default="extend", help="Shoemaker rule: paper, normalised, extend (default)")
+    f.add_argument("--f-sigma", default="0.05",
+                   help="1-sigma error of M_lr/M_pb per run for the Q_D* errors (default 0.05; 'estimate')")
+    f.add_argument("--bootstrap", type=int, default=0, help="residual-bootstrap refits of Eq. 6 (default 0)")
+    f.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+    f.add_argument("--error-scale", default=None,
+                   help="Eq. 6 error scale: max (default with propagated errors), chi2, absolute")
+    f.add_argument("--json", action="store_true", help="print the fitted laws as JSON instead of tables")
+
+    t = sub.add_parser("threshold", help="Qbar_D* of a published law at given radii")
+    t.add_argument("--material", required=True)
+    t.add_argument("--velocity", required=True, help="impact speed, e.g. 3km/s")
+    t.add_argument("--radius", required=True, nargs="+", help="target radius, e.g. 1km (several allowed)")
+    t.add_argument("--rho", default=None, help="override the target density (g/cm3)")
+    t.add_argument("--json", action="store_true")
+
+    tb = sub.add_parser("table", help="Tables III and IV as computed from data/")
+    tb.add_argument("--json", action="store_true")
+
+    v = sub.add_parser("validate", help="list the problems of a results.nc, one per line")
+    v.add_argument("results")
+    return p
+
+
+def table_rows() -> list[dict]:
+    """Tables III and IV as computed: one dict per law (keys of ``qdstar table --json``).
+
+    ``rho`` is the Table II density and ``r_weak_m`` Eq. 7 with it; ``rho_reproducing`` is the
+    density that reproduces the paper's Table IV value ``r_weak_paper_m`` (data/table4_r_weak.csv),
+    and ``r_weak_m_rho_reproducing`` Eq. 7 with that density.
+    """
+    from .laws import published_laws
+    from .tables import read_table
+
+    t4 = {(r["material"], r["velocity"]): r for r in read_table("table4_r_weak.csv")}
+    rows = []
+    for law in published_laws():
+        p = t4.get((law.material, law.velocity), {})
+        rho_rep = p.get("rho_reproducing")
+        rows.append({
+            "material": law.material,
+            "velocity_kms": law.velocity / 1e5,
+            "Q0": law.Q0, "B": law.B, "a": law.a, "b": law.b,
+            "rho": law.rho,
+            "r_weak_m": law.r_weak() / 100.0,
+            "s": law.s,
+            "r_weak_paper_m": p.get("r_weak"),
+            "rho_reproducing": rho_rep,
+            "r_weak_m_rho_reproducing": law.r_weak(rho_rep) / 100.0 if rho_rep else None,
+        })
+    return rows
+
+
+def _cmd_table(args) -> int:
+    rows = table_rows()
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print("Table III (Benz & Asphaug 1999): Qbar_D* = Q0 (R/1 cm)^a + B rho (R/1 cm)^b  [erg/g]")
+    print(f"{'material':<8} {'v (km/s)':>8} {'Q0 (erg/g)':>11} {'B (erg cm3/g2)':>15} {'a':>6} {'b':>5} {'s':>5}")
+    for r in rows:
+        s = "-" if r["s"] is None else f"{r['s']:.2f}"
+        print(f"{r['material']:<8} {r['velocity_kms']:>8g} {r['Q0']:>11.2e} {r['B']:>15g} {r['a']:>6.2f} "
+              f"{r['b']:>5.2f} {s:>5}")
+    print()
+    print("Table IV: R_weak = (-B rho b / (a Q0))^(1/(a-b)) (Eq. 7), in m, with two densities")
+    print(f"{'material':<8} {'v (km/s)':>8} {'paper':>6} {'rho_II':>7} {'R(rho_II)':>10} {'rho=1.0':>8} "
+          f"{'R(1.0)':>7}  reproduced (within 1 m) by")
+    for r in rows:
+        from .laws import published_law
+
+        law = published_law(r["material"], r["velocity_kms"] * 1e5)
+        r1 = law.r_weak(1.0) / 100
+        paper = r["r_weak_paper_m"]
+        match = []  # the paper prints whole metres: "reproduced" = within 1 m
+        if paper is not None and abs(r["r_weak_m"] - paper) < 1.0:
+            match.append(f"rho={r['rho']:g} (Table II)")
+        if paper is not None and abs(r1 - paper) < 1.0 and r["rho"] != 1.0:
+            match.append("rho=1.0")
+        print(f"{r['material']:<8} {r['velocity_kms']:>8g} {paper if paper is not None else '-':>6} "
+              f"{r['rho']:>7g} {r['r_weak_m']:>10.1f} {1.0:>8g} {r1:>7.1f}  {' and '.join(match) or 'neither'}")
+    print("Basalt rows follow from rho = 2.7 g/cm3 (Table II); the ice rows of the paper (102 m, 213 m) come out "
+          "only with rho = 1.0 g/cm3, Table II's 0.917 g/cm3 gives 108 m and 225 m.")
+    return 0
+
+
+def _cmd_threshold(args) -> int:
+    import numpy as np
+
+    from .laws import published_law
+    from .units import parse_quantity
+
+    law = published_law(args.material, args.velocity)
+    if args.rho is not None:
+        rho = parse_quantity(args.rho, "density", "--rho")
+        if rho <= 0:
+            raise ValueError(f"--rho={args.rho!r} must be positive (g/cm3)")
+        law = law.with_density(rho)
+    radii = [parse_quantity(r, "length", "--radius") for r in args.radius]
+    for r, text in zip(radii, args.radius):
+        if not r > 0:
+            raise ValueError(f"--radius={text!r} must be positive")
+    out = []
+    for r in radii:
+        out.append({
+            "material": law.material, "velocity_kms": law.velocity / 1e5, "radius_cm": r,
+            "qdstar_erg_g": law.qdstar(r), "qdstar_J_kg": law.qdstar(r) / 1e4,
+            "strength_term_erg_g": float(law.strength_term(r)), "gravity_term_erg_g": float(law.gravity_term(r)),
+            "rho": law.rho, "in_fitted_range": bool(law.in_range(r)), "r_weak_m": law.r_weak() / 100,
+            "citation": law.citation,
+        })
+    if args.json:
+        print(json.dumps(out if len(out) > 1 else out[0], indent=2))
+        return 0
+    for o in out:
+        rng = "" if o["in_fitted_range"] else "  [outside the fitted range 3 cm - 100 km: extrapolated]"
+        print(f"Qbar_D*({o['material']}, {o['velocity_kms']:g} km/s, R = {o['radius_cm'] / 1e2:g} m) = "
+              f"{o['qdstar_erg_g']:.4g} erg/g = {o['qdstar_J_kg']:.4g} J/kg "
+              f"(strength {o['strength_term_erg_g']:.3g}, gravity {o['gravity_term_erg_g']:.3g} erg/g){rng}")
+    print(f"R_weak = {out[0]['r_weak_m']:.1f} m (rho = {law.rho:g} g/cm3); {law.citation}")
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    from .results import read_results, validate
+
+    problems = validate(read_results(args.results))
+    for p in problems:
+        print(p)
+    if problems:
+        raise _CLIError(f"{args.results}: {len(problems)} problem(s)")
+    print(f"{args.results}: valid")
+    return 0
+
+
+def _cmd_fit(args) -> int:
+    from .campaign import fit_campaign, format_tables
+    from .results import read_results, validate, write_atomic
+
+    if args.f_sigma.strip().lower() in ("estimate", "none"):
+        f_sigma = None
+    else:
+        try:
+            f_sigma = float(args.f_sigma)
+        except ValueError:
+            raise ValueError(f"--f-sigma={args.f_sigma!r} must be a number >= 0 or 'estimate'") from None
+        if not (math.isfinite(f_sigma) and f_sigma >= 0):
+            raise ValueError(f"--f-sigma={args.f_sigma!r} must be a number >= 0 or 'estimate'")
+    from .shoemaker import METHODS
+
+    if args.method not in METHODS:
+        raise ValueError(f"--method={args.method!r} is unknown; allowed: {', '.join(METHODS)}")
+    if args.bootstrap < 0:
+        raise ValueError(f"--bootstrap={args.bootstrap} must be >= 0")
+    from .fitting import ERROR_SCALES
+
+    if args.error_scale is not None and args.error_scale not in ERROR_SCALES:
+        raise ValueError(f"--error-scale={args.error_scale!r} is unknown; allowed: {', '.join(ERROR_SCALES)}")
+    ds = read_results(args.results)
+    problems = validate(ds)
+    if problems:
+        raise ValueError(f"{args.results}: " + "; ".join(problems))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        cf = fit_campaign(ds, method=args.method, f_sigma=f_sigma, bootstrap=args.bootstrap, seed=args.seed,
+                          error_scale=args.error_scale, check=False)
+    for m in cf.messages:
+        print(f"qdstar: warning: {m}", file=sys.stderr)
+    if ds.attrs.get("synthetic") == "yes":
+        print("note: this campaign is SYNTHETIC (generated from a known law), not simulation results",
+              file=sys.stderr)
+    if args.json:
+        out = []
+        for (m, v), lf in cf.laws.items():
+            d = {"material": m, "velocity_kms": v / 1e5, "Q0": lf.law.Q0, "B": lf.law.B, "a": lf.law.a,
+                 "b": lf.law.b, "rho": lf.law.rho, "r_weak_m": lf.r_weak / 100,
+                 "r_weak_sigma_m": lf.r_weak_sigma / 100, "s": cf.slopes[(m, v)]["s"],
+                 "sigma": {k: float(x) for k, x in lf.law.uncertainties.items()}}
+            out.append(d)
+        print(json.dumps(out, indent=2))
+    else:
+        _print_thresholds(cf)
+        print(format_tables(cf))
+    if args.output:
+        write_atomic(cf.dataset, args.output)
+        print(f"wrote {args.output}", file=sys.stderr)
+    if args.plots:
+        from .plots import campaign_figures
+
+        files = campaign_figures(ds, cf, args.plots)
+        print(f"wrote {len(files)} figures to {args.plots}", file=sys.stderr)
+    return 0
+
+
+def _print_thresholds(cf) -> None:
+    ds = cf.dataset
+    print("Shoemaker-mean thresholds per radius (erg/g, 1-sigma), method", ds.attrs["shoemaker_method"])
+    print(f"{'material':<8} {'v(km/s)':>7} {'R (m)':>10} {'Qbar_D*':>11} {'+-':>9} {'Mlif*/Mpb':>9} {'angles':>16}")
+    for i in range(ds.sizes["mean"]):
+        print(f"{ds.mean_material.values[i]:<8} {ds.mean_velocity.values[i] / 1e5:>7.3g} "
+              f"{ds.mean_radius.values[i] / 1e2:>10.4g} {ds.qbar_dstar.values[i]:>11.4g} "
+              f"{ds.qbar_dstar_sigma.values[i]:>9.2g} {ds.mbar_lif_star.values[i]:>9.3f} {ds.angles_used.values[i]:>16}")
+    print()
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``qdstar`` console script; returns the exit status."""
+    try:
+        args = _parser().parse_args(argv)
+        cmd = {"fit": _cmd_fit, "threshold": _cmd_threshold, "table": _cmd_table,
+               "validate": _cmd_validate}[args.command]
+        return cmd(args)
+    except (_CLIError, ValueError, FileNotFoundError, OSError, KeyError) as exc:
+        msg = str(exc).replace("\n", " ").strip() or type(exc).__name__
+        print(f"qdstar: error: {msg}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+    except KeyboardInterrupt:
+        print("qdstar: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

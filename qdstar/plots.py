@@ -1,0 +1,175 @@
+"""Figures of a campaign analysis in the style of Benz & Asphaug (1999).
+
+* ``qdstar_vs_radius_<mat>_<v>.png``: Q_D*(alpha) vs R, one connected set per angle (Figs. 2-5),
+  the Shoemaker mean with its error and the Eq. 6 fit, plus the Table III law where one exists
+  (Figs. 6-7).
+* ``largest_remnant_<mat>_<v>.png``: M_lr/M_pb vs Q/Q_D*, one symbol per radius, Eq. 8 with the
+  fitted and the published slope (Figs. 9-10).
+* ``largest_intact_<mat>_<v>.png``: M_lif*/M_pb vs R, one symbol per angle (Figs. 11-12).
+* ``ejection_<mat>_<v>.png``: largest-remnant speed vs M_lr/M_pb per radius with the linear fits,
+  and normalised by the escape speed for R_pb >= 1 km (Figs. 13-16).
+
+Matplotlib with the Agg backend; files are written atomically.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["campaign_figures"]
+
+_MARKERS = "os^vDPX*<>hp"
+
+
+def _save(fig, path: Path) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def _radius_label(r_cm: float) -> str:
+    if r_cm >= 1e5:
+        return f"{r_cm / 1e5:g} km"
+    if r_cm >= 1e2:
+        return f"{r_cm / 1e2:g} m"
+    return f"{r_cm:g} cm"
+
+
+def campaign_figures(results, cf, outdir) -> list[Path]:
+    """Write the figures of a :class:`qdstar.campaign.CampaignFit` of ``results`` into ``outdir``."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from .laws import published_law
+    from .remnant import escape_speed, largest_remnant_fraction
+
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    ds = cf.dataset
+    files = []
+    synthetic = results.attrs.get("synthetic") == "yes"
+    tag = " (SYNTHETIC)" if synthetic else ""
+    mats = results["material"].values.astype(str)
+    vels = results["velocity"].values
+    mt_all = results["target_mass"].values
+    for li in range(ds.sizes["law"]):
+        mat = str(ds.law_material.values[li])
+        vel = float(ds.law_velocity.values[li])
+        name = f"{mat}_{vel / 1e5:g}kms"
+        title = f"{mat}, {vel / 1e5:g} km/s{tag}"
+        try:
+            pub = published_law(mat, vel)
+        except ValueError:
+            pub = None
+        lf = cf.laws.get((mat, vel))
+
+        # Figs. 2-7 -------------------------------------------------------------------------
+        th = (ds.threshold_material.values.astype(str) == mat) & np.isclose(ds.threshold_velocity.values, vel)
+        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        angles = np.unique(ds.threshold_angle.values[th])
+        for k, a in enumerate(angles):
+            m = th & (ds.threshold_angle.values == a)
+            order = np.argsort(ds.threshold_radius.values[m])
+            ax.plot(ds.threshold_radius.values[m][order], ds.q_dstar.values[m][order], "-" + _MARKERS[k % 11],
+                    ms=4, lw=0.8, alpha=0.7, label=f"Q_D*({a:g} deg)")
+        mm = (ds.mean_material.values.astype(str) == mat) & np.isclose(ds.mean_velocity.values, vel)
+        ax.errorbar(ds.mean_radius.values[mm], ds.qbar_dstar.values[mm], yerr=ds.qbar_dstar_sigma.values[mm],
+                    fmt="ks", ms=6, capsize=2, label="Shoemaker mean")
+        rr = np.logspace(np.log10(ds.mean_radius.values[mm].min() / 2), np.log10(ds.mean_radius.values[mm].max() * 2), 200)
+        if lf is not None:
+            ax.plot(rr, lf.law.qdstar(rr), "k-", lw=2,
+                    label=f"Eq. 6 fit, R_weak = {lf.r_weak / 100:.0f} +- {lf.r_weak_sigma / 100:.0f} m")
+        if pub is not None:
+            ax.plot(rr, pub.qdstar(rr), "r--", lw=1.2, label="Table III law")
+        ax.set(xscale="log", yscale="log", xlabel="target radius R_pb (cm)",
+               ylabel="Q_D* (erg/g)", title=f"Disruption threshold: {title}")
+        ax.legend(fontsize=7)
+        ax.grid(True, which="major", alpha=0.3)
+        files.append(_save(fig, out / f"qdstar_vs_radius_{name}.png"))
+        plt.close(fig)
+
+        # Figs. 9-10 ------------------------------------------------------------------------
+        runs = (mats == mat) & np.isclose(vels, vel)
+        qstar_of_run = np.full(results.sizes["run"], np.nan)
+        for (key, fit) in cf.thresholds:
+            if key[0] != mat or not np.isclose(float(key[1]), vel):
+                continue
+            m = runs & np.isclose(results.target_radius.values, float(key[2])) & \
+                np.isclose(results.angle.values, float(key[3]))
+            qstar_of_run[m] = fit.q_dstar
+        x = results.Q.values / qstar_of_run
+        f = results.largest_remnant_mass.values / mt_all
+        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        radii = np.unique(results.target_radius.values[runs])
+        for k, R in enumerate(radii):
+            m = runs & np.isclose(results.target_radius.values, R)
+            ax.plot(x[m], f[m], _MARKERS[k % 11], ms=5, mfc="none", label=f"R = {_radius_label(R)}")
+        xx = np.logspace(np.log10(np.nanmin(x[runs]) / 1.2), np.log10(np.nanmax(x[runs]) * 1.2), 200)
+        s_fit = float(ds.s.values[li])
+        if np.isfinite(s_fit):
+            ax.plot(xx, largest_remnant_fraction(xx, s_fit), "k-", label=f"Eq. 8, fitted s = {s_fit:.2f}")
+        if pub is not None and pub.s is not None:
+            ax.plot(xx, largest_remnant_fraction(xx, pub.s), "r--", label=f"Eq. 8, paper s = {pub.s:.2f}")
+        ax.set(xscale="log", xlabel="Q / Q_D* (specific impact energy over threshold)",
+               ylabel="M_lr / M_pb", ylim=(0, 1), title=f"Largest remnant: {title}")
+        ax.legend(fontsize=7)
+        ax.grid(True, alpha=0.3)
+        files.append(_save(fig, out / f"largest_remnant_{name}.png"))
+        plt.close(fig)
+
+        # Figs. 11-12 -----------------------------------------------------------------------
+        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        for k, a in enumerate(angles):
+            m = th & (ds.threshold_angle.values == a)
+            y = ds.m_lif_star.values[m]
+            ax.plot(ds.threshold_radius.values[m], np.where(y > 0, y, np.nan), _MARKERS[k % 11],
+                    ms=5, label=f"{a:g} deg")
+        ax.axhline(0.5, color="0.5", lw=0.8, ls=":")
+        ax.set(xscale="log", yscale="log", xlabel="target radius R_pb (cm)",
+               ylabel="M_lif* / M_pb at Q_D*", title=f"Largest intact fragment: {title}")
+        ax.legend(fontsize=7, title="angle")
+        ax.grid(True, alpha=0.3)
+        files.append(_save(fig, out / f"largest_intact_{name}.png"))
+        plt.close(fig)
+
+        # Figs. 13-16 -----------------------------------------------------------------------
+        ej = cf.ejection[(mat, vel)]
+        v = results.largest_remnant_speed.values
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.4, 8.0), sharex=True)
+        ff = np.linspace(0.15, 0.8, 50)
+        for k, R in enumerate(radii):
+            m = runs & np.isclose(results.target_radius.values, R)
+            line = a1.plot(f[m], v[m], _MARKERS[k % 11], ms=5, mfc="none", label=f"R = {_radius_label(R)}")[0]
+            j = int(np.argmin(np.abs(ej.radius.values - R)))
+            v0, v1 = float(ej.v0.values[j]), float(ej.v1.values[j])
+            if np.isfinite(v0):
+                yy = v0 + v1 * ff
+                a1.plot(ff, np.where(yy > 0, yy, np.nan), "-", color=line.get_color(), lw=0.8)
+            if R >= float(ej.attrs["r_norm_min_cm"]):
+                ve = escape_speed(mt_all[m], results.target_radius.values[m])
+                a2.plot(f[m], v[m] / ve, _MARKERS[k % 11], ms=5, mfc="none", color=line.get_color(),
+                        label=f"R = {_radius_label(R)}")
+        u0, u1 = float(ej.u0), float(ej.u1)
+        if np.isfinite(u0):
+            a2.plot(ff, u0 + u1 * ff, "k-", label=f"v/v_esc = {u0:.2f} {u1:+.2f} M_lr/M_pb")
+        a1.set(yscale="log", ylabel="ejection speed of largest remnant (cm/s)",
+               title=f"Largest-remnant ejection speed: {title}")
+        a2.set(yscale="log", xlabel="M_lr / M_pb", ylabel="v_lr / v_esc (R_pb >= 1 km)")
+        a1.legend(fontsize=7, ncol=2)
+        a2.legend(fontsize=7)
+        for a_ in (a1, a2):
+            a_.grid(True, alpha=0.3)
+        files.append(_save(fig, out / f"ejection_{name}.png"))
+        plt.close(fig)
+    return files
