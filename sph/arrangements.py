@@ -16,11 +16,14 @@ Kinds
 -----
 ``"hcp"`` (default), ``"fcc"``
     A hexagonal or face-centred close-packed lattice (packing fraction pi / sqrt(18), nearest
-    neighbour distance ``a``; 12 neighbours at ``a`` in both) centred on a lattice site and cut to
-    the sphere ``|x| <= R``.  The lattice constant is tuned (bisection) so that the number of
-    sites inside the sphere is as close as possible to the requested N; the count is a step
-    function of ``a``, so the result can differ from N by a few particles (usually 0-10 at
-    N = 42,000).  *Noise it adds*: the surface is a terraced polyhedron (roughness ~ a/2, so the
+    neighbour distance ``a``; 12 neighbours at ``a`` in both) centred on an inversion centre (fcc:
+    a site; hcp: the midpoint of a nearest-neighbour pair, so the centre of mass is the
+    sphere's centre) and cut to the
+    sphere ``|x| <= R``.  The lattice constant is chosen so that the number of sites inside
+    the sphere is as close as possible to the requested N; the count is a step function of ``a``
+    with steps of whole shells of equidistant sites, so the result can differ
+    from N (measured: hcp within 2 % for 300 <= N <= 42,000 and 0.07 % at 42,000; fcc, whose shells
+    are more degenerate, up to 13 % below N = 300, 4 % at 1000 and 0.2 % at 42,000).  *Noise it adds*: the surface is a terraced polyhedron (roughness ~ a/2, so the
     volume of the cut sphere fluctuates at the O(a / R) level, which is why masses are set from
     the exact sphere volume), and the lattice is anisotropic: close-packed planes are preferred
     planes for wave propagation, shear banding and crack paths, and the impact direction has a
@@ -98,7 +101,7 @@ def _check(radius, n, density):
 def _lattice_unit(kind: str, half_extent_cells: int) -> np.ndarray:
     """Lattice sites with nearest-neighbour distance 1 in a box of about +-half_extent_cells.
 
-    One site sits at the origin.
+    The origin is an inversion centre of the lattice (fcc: a site; hcp: a bond midpoint).
     """
     n = half_extent_cells
     if kind == "fcc":
@@ -123,7 +126,11 @@ def _lattice_unit(kind: str, half_extent_cells: int) -> np.ndarray:
         x = I + 0.5 * np.mod(J, 2) + 0.5 * kodd
         y = (math.sqrt(3.0) / 2.0) * J + (math.sqrt(3.0) / 6.0) * kodd
         z = math.sqrt(2.0 / 3.0) * K
-        return np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1).astype(np.float64)
+        # centre on an inversion centre of hcp - the midpoint of a nearest-neighbour pair of
+        # sites in layers k = 0 and k = 1 (p -> 2 c0 - p maps layer k onto layer 1 - k) - so that
+        # the cut sphere's centre of mass is its centre
+        c0 = (0.25, math.sqrt(3.0) / 12.0, 0.5 * math.sqrt(2.0 / 3.0))
+        return np.stack([x.ravel() - c0[0], y.ravel() - c0[1], z.ravel() - c0[2]], axis=1).astype(np.float64)
     raise ValueError(f"kind={kind!r} is not a close-packed lattice; allowed: hcp, fcc")
 
 
@@ -140,8 +147,8 @@ def close_packed_sphere(radius: float, n: int, density: float, kind: str = "hcp"
                         rotate: bool = False, seed: int | None = None) -> Arrangement:
     """A close-packed (hcp or fcc) lattice cut to a sphere of ``radius`` cm with about ``n`` sites.
 
-    The lattice constant ``a`` is found by bisection so that the number of sites with
-    ``|x| <= radius`` is the closest achievable to ``n``.  ``rotate=True`` applies a random
+    The lattice constant ``a`` is chosen so that the number of sites with ``|x| <= radius`` is
+    the closest achievable to ``n`` (whole shells of equidistant sites).  ``rotate=True`` applies a random
     rotation drawn from ``seed`` (default: lattice axes along x, y, z, deterministic).
     """
     _check(radius, n, density)
@@ -161,26 +168,17 @@ def close_packed_sphere(radius: float, n: int, density: float, kind: str = "hcp"
         unit = unit @ rot.T
     r_unit = np.sqrt(np.einsum("ij,ij->i", unit, unit))
     r_sorted = np.sort(r_unit)
-
-    def count(a):  # sites with a * r_unit <= 1
-        return int(np.searchsorted(r_sorted, 1.0 / a, side="right"))
-
-    lo, hi = 0.8 * a0, 1.25 * a0
-    best_a, best_err = a0, abs(count(a0) - n)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        c = count(mid)
-        if abs(c - n) < best_err or (abs(c - n) == best_err and abs(mid - a0) < abs(best_a - a0)):
-            best_a, best_err = mid, abs(c - n)
-        if c == n:
-            break
-        if c > n:
-            lo = mid
-        else:
-            hi = mid
+    # achievable counts: whole shells of equidistant sites (radii equal to 1e-9 relative); keep the
+    # shells so that the count is closest to n and cut half-way to the next shell (no site is
+    # near the cut, so round-off cannot split a shell and the cut set keeps the lattice symmetry)
+    gaps = np.flatnonzero(np.diff(r_sorted) > 1e-9 * r_sorted[1:])
+    counts = gaps + 1  # number of sites in the first shells
+    c = int(counts[np.argmin(np.abs(counts - n))])
+    r_cut = 0.5 * (r_sorted[c - 1] + r_sorted[c])
+    best_a = 1.0 / r_cut
     keep = r_unit * best_a <= 1.0
     pos = unit[keep] * (best_a * radius)
-    pos -= pos.mean(axis=0)  # equal masses: centre of mass at the origin (hcp is not inversion-symmetric)
+    pos -= pos.mean(axis=0)  # removes round-off only: the origin is an inversion centre
     n_out = pos.shape[0]
     masses = np.full(n_out, density * volume / n_out)
     spacing = (volume / n_out) ** (1.0 / 3.0)

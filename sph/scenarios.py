@@ -318,7 +318,7 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
     a = math.radians(alpha)
     d0 = R_t + R_p
     b = d0 * math.sin(a)
-    setback = math.sqrt((d0 + gap) ** 2 - b**2) - d0 * math.cos(a)
+    setback = math.sqrt((d0 + gap) ** 2 - b**2) - d0 * math.cos(a) if gap > 0 else 0.0
     c_imp = np.array([-(d0 * math.cos(a) + setback), b, 0.0])
 
     N_t, N_i = tgt.n, imp.n
@@ -386,11 +386,9 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
 
 def scene_from_spec(spec, **overrides) -> ImpactScene:
     """Build the scene of an ``sph.run.ImpactSpec`` (its ``options`` are builder keywords)."""
-    kw = dict(spec.options) if spec.options else {}
+    kw = dict(target_material=spec.material, impactor_material=spec.impactor_material,
+              n_target=spec.n_target, n_impactor="paper" if spec.n_impactor is None else spec.n_impactor,
+              seed=spec.seed)
+    kw.update(dict(spec.options) if spec.options else {})
     kw.update(overrides)
-    return build_impact(
-        spec.target_radius, spec.velocity, spec.angle, impactor_mass=spec.impactor_mass,
-        target_material=spec.material, impactor_material=spec.impactor_material,
-        n_target=spec.n_target, n_impactor="paper" if spec.n_impactor is None else spec.n_impactor,
-        seed=spec.seed, **kw,
-    )
+    return build_impact(spec.target_radius, spec.velocity, spec.angle, impactor_mass=spec.impactor_mass, **kw)

@@ -1,0 +1,77 @@
+"""Laboratory validation scene: Nakamura & Fujiwara (1991, Icarus 92, 132-146).
+
+A basalt sphere of 3 cm radius (6 cm diameter) hit at 3.2 km/s and 30 degrees from the surface
+normal by a 0.2 g nylon sphere - the experiment Benz & Asphaug (1994, 1995) used to calibrate the
+basalt Weibull constants of Table I.  Reported quantities: the largest fragment's mass fraction
+M_lf / M_t and its speed relative to the target's initial centre of mass (the experiment measured
+fragment velocities from high-speed photography).
+
+Projectile material: the ``nylon`` row of ``data/extra_materials.csv`` - a documented stand-in:
+the Lucite (PMMA) Tillotson set of Melosh (1989) with the density of nylon-6,6 (1.14 g/cm^3,
+giving the 0.35 cm radius, 7 mm diameter, of the 0.2 g projectile), datasheet shear modulus and
+yield strength, and no Weibull flaws (ductile; von Mises plasticity only).  The projectile is
+obliterated in the experiment and its material details matter little for the target's fragments
+(it carries 0.2 g x (3.2 km/s)^2 / 2 = 1.0e10 erg into a 305 g target: Q = 3.4e7 erg/g).
+
+Resolution: the target gets ``n_target`` particles (paper: 42,000), the projectile the target's
+spacing (``n_impactor="matched"``: 61 particles with the 42,011-particle hcp target).  The fragment search is restricted to
+target particles (``select = body == 0``): the flaw-free projectile would otherwise count as an
+"intact" piece.
+
+``lab_scene()`` builds the scene (arrays, no solver needed); ``lab_spec()`` gives the
+``sph.run.ImpactSpec``; ``run_lab()`` runs it with the full solver (``sph.run.run_impact``) and
+returns the record plus the largest fragment's mass fraction and speed.
+"""
+from __future__ import annotations
+
+from .scenarios import ImpactScene, build_impact
+
+__all__ = ["LAB", "lab_scene", "lab_spec", "run_lab"]
+
+#: the experiment's parameters (CGS, angle in degrees)
+LAB = {
+    "target_material": "basalt",
+    "target_radius": 3.0,  # cm
+    "impactor_material": "nylon",
+    "impactor_mass": 0.2,  # g
+    "velocity": 3.2e5,  # cm/s
+    "angle": 30.0,  # degrees from the surface normal
+    "reference": "Nakamura & Fujiwara (1991), Icarus 92, 132-146",
+}
+
+
+def lab_scene(n_target: int = 42000, n_impactor="matched", seed: int = 0, **kw) -> ImpactScene:
+    """The laboratory scene (see the module notes); extra keywords go to ``build_impact``."""
+    return build_impact(LAB["target_radius"], LAB["velocity"], LAB["angle"],
+                        impactor_mass=LAB["impactor_mass"], target_material=LAB["target_material"],
+                        impactor_material=LAB["impactor_material"], n_target=n_target,
+                        n_impactor=n_impactor, seed=seed, **kw)
+
+
+def lab_spec(n_target: int = 42000, n_impactor="matched", seed: int = 0, end_rule=None, **options):
+    """The ``sph.run.ImpactSpec`` of the laboratory run (options are scene-builder keywords)."""
+    from .run import EndRule, ImpactSpec
+
+    opts = dict(options)
+    opts.setdefault("n_impactor", n_impactor)
+    return ImpactSpec(material=LAB["target_material"], velocity=LAB["velocity"],
+                      target_radius=LAB["target_radius"], angle=LAB["angle"],
+                      impactor_mass=LAB["impactor_mass"], impactor_material=LAB["impactor_material"],
+                      n_target=n_target, seed=seed, end_rule=end_rule or EndRule(),
+                      options=tuple(sorted(opts.items())))
+
+
+def run_lab(n_target: int = 42000, n_impactor="matched", seed: int = 0, end_rule=None, **options) -> dict:
+    """Run the laboratory scene with the SPH solver; returns the run record plus
+    ``largest_fragment_fraction`` (M_lif / M_t), ``largest_fragment_speed`` (cm/s; the record's
+    largest-remnant speed, which at 3 cm is the largest intact fragment's) and ``reference``.
+    """
+    from .run import run_impact
+
+    rec = run_impact(lab_spec(n_target, n_impactor, seed, end_rule, **options))
+    out = dict(rec)
+    out["largest_fragment_fraction"] = rec["largest_intact_fragment_mass"] / rec["target_mass"]
+    out["largest_remnant_fraction"] = rec["largest_remnant_mass"] / rec["target_mass"]
+    out["largest_fragment_speed"] = rec["largest_remnant_speed"]
+    out["reference"] = LAB["reference"]
+    return out
