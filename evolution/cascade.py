@@ -27,7 +27,7 @@ from qdstar.units import parse_quantity
 
 from .bins import SizeGrid
 from .kernels import integrate
-from .outcomes import CollisionTensor, collision_tensor
+from .outcomes import CollisionTensor, collision_tensor, fold_tail
 from .rates import MAIN_BELT_P_I, MAIN_BELT_V, collision_coefficients
 
 __all__ = ["Population", "Cascade"]
@@ -105,6 +105,9 @@ class Cascade:
     q_frag, eta : fragment slope and largest-fragment factor (``outcomes``).
     stochastic_from : diameter (cm or "100km") from which catastrophic break-ups of targets are
         treated as seeded Poisson events (None: fully deterministic).
+    tail_slope : if set (one population only), projectiles below the grid are included as a
+        power-law tail dN/dD ~ D^-tail_slope continuing the smallest bin over ``tail_bins`` ghost
+        bins (``outcomes.fold_tail``); None (default): a sharp cut-off at the smallest bin.
     """
 
     grid: SizeGrid
@@ -115,6 +118,8 @@ class Cascade:
     q_frag: float = 3.5
     eta: float = 0.5
     stochastic_from: object = None
+    tail_slope: float | None = None
+    tail_bins: int = 30
     tensor: CollisionTensor = field(init=False, repr=False)
 
     def __post_init__(self):
@@ -132,26 +137,43 @@ class Cascade:
         if np.any(~(v > 0)):
             raise ValueError(f"velocity={self.velocity!r} must be positive (cm/s)")
         self._pi, self._v = pi, v
-        D = self.grid.centres
         self.masses = np.array([self.grid.masses(p.rho) for p in self.populations])
+        grid = self.grid
+        nt = 0
+        if self.tail_slope is not None:
+            if P != 1:
+                raise ValueError(f"tail_slope={self.tail_slope!r} needs exactly one population; have {P}")
+            if not (np.isfinite(self.tail_slope) and self.tail_slope < 4.0):
+                raise ValueError(f"tail_slope={self.tail_slope!r} must be a finite slope < 4")
+            nt = int(self.tail_bins)
+            if nt < 1:
+                raise ValueError(f"tail_bins={self.tail_bins!r} must be >= 1")
+            grid = SizeGrid(self.grid.d_min / self.grid.ratio**nt, self.grid.d_max, self.grid.ratio)
+            n = grid.n
+        D = grid.centres
+        masses = np.array([grid.masses(p.rho) for p in self.populations])
         qstar = np.array([np.asarray(p.law.qdstar(0.5 * D), dtype=float) for p in self.populations])
         if np.any(~(qstar > 0)):
             raise ValueError("a strength law returned Q_D* <= 0 on the grid")
-        self.qstar = qstar
+        self.qstar = qstar[:, nt:]
         coeff = np.zeros((P, P, n, n))
         for a in range(P):
             for b in range(P):
-                coeff[a, b] = collision_coefficients(0.5 * D, self.masses[a], 0.5 * D, self.masses[b],
+                coeff[a, b] = collision_coefficients(0.5 * D, masses[a], 0.5 * D, masses[b],
                                                      pi[a, b], v[a, b], self.focusing, same_population=a == b)
         if self.stochastic_from is None:
             ist = None
         else:
             dst = parse_quantity(self.stochastic_from, "length", "stochastic_from")
-            ist = int(np.searchsorted(self.grid.edges, dst, side="right") - 1)
+            ist = int(np.searchsorted(grid.edges, dst, side="right") - 1)
             ist = min(max(ist, 0), n)
-        self.tensor = collision_tensor(self.grid.edges, self.masses, np.array([p.rho for p in self.populations]),
-                                       qstar, np.array([p.lr_slope for p in self.populations]), coeff, v,
-                                       q_frag=self.q_frag, eta=self.eta, stochastic_from=ist)
+        tensor = collision_tensor(grid.edges, masses, np.array([p.rho for p in self.populations]),
+                                  qstar, np.array([p.lr_slope for p in self.populations]), coeff, v,
+                                  q_frag=self.q_frag, eta=self.eta, stochastic_from=ist)
+        if nt:
+            alpha = grid.ratio ** ((self.tail_slope - 1.0) * (nt - np.arange(nt)))
+            tensor = fold_tail(tensor, nt, alpha, masses[0, :nt])
+        self.tensor = tensor
 
     # ------------------------------------------------------------------------------------------
     @property

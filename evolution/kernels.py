@@ -16,27 +16,31 @@ Shampine & Reichelt (1997, SIAM J. Sci. Comput. 18, 1; MATLAB's ode23s), autonom
     k1 = W^-1 F(y);  F1 = F(y + h k1 / 2);  k2 = W^-1 (F1 - k1) + k1;  y1 = y + h k2
     k3 = W^-1 (F(y1) - e32 (k2 - F1) - 2 (k1 - F(y)));  err = h (k1 - 2 k2 + k3) / 6
 
+The linear systems are solved in mass units (rows and columns scaled by the bin masses), which
+keeps the invariant to ~1e-13 per step even for steps far beyond the stiff time scales.
 Step size from err (max norm over bins, weights atol + rtol max(|y|, |y1|)), factor
 0.9 err^(-1/3) limited to [0.2, 5]; steps giving a bin below -atol are rejected.
 """
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 __all__ = ["quadratic_rates", "integrate"]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def quadratic_rates(Ts, Ss, k0, k1, y, nb, Jt):
     """Transposed Jacobian of the collisional (quadratic) part, in place.
 
     Jt[l, k] = dF_k / dy_l = 2 sum_j Ts[l, j, k] y_j for bins k, and the sink row k = nb;
     the collision rate is then F_k = Jt[:, k] . y / 2 (F is homogeneous of degree 2).
-    Rows/columns >= nb + 1 are left to the caller.  Cost: nb^2 x (bins reached) operations.
+    Rows/columns >= nb + 1 are left to the caller.  Cost: nb^2 x (bins reached) operations,
+    ~1 ms for 101 bins.  Serial on purpose: with prange the thread start-up per call cost more than
+    it saved on this 2-core machine under load (12 ms against 1.3 ms per call, measured).
     """
     ns = Jt.shape[0]
-    for l in prange(nb):
+    for l in range(nb):
         for k in range(ns):
             Jt[l, k] = 0.0
         for j in range(nb):
@@ -127,11 +131,24 @@ def _lu_solve(LU, piv, b):
 
 
 @njit(cache=True)
+def _solve_scaled(LU, piv, b, sc):
+    """Solve W x = b with W' = S W S^-1 factorised: x = S^-1 W'^-1 S b."""
+    for k in range(b.shape[0]):
+        b[k] *= sc[k]
+    _lu_solve(LU, piv, b)
+    for k in range(b.shape[0]):
+        b[k] /= sc[k]
+
+
+@njit(cache=True)
 def _invariant(y, mass, nb):
+    """(mass invariant, its scale = sum of the absolute values of its terms), g."""
     tot = 0.0
+    scale = 0.0
     for k in range(nb):
         tot += mass[k] * y[k]
-    return tot + y[nb] + y[nb + 1] - y[nb + 2]
+        scale += abs(mass[k] * y[k])
+    return tot + y[nb] + y[nb + 1] - y[nb + 2], scale + abs(y[nb]) + abs(y[nb + 1]) + abs(y[nb + 2])
 
 
 @njit(cache=True)
@@ -143,8 +160,8 @@ def integrate(Ts, Ss, k0, k1, lam, mass, src, y0, t0, t_out, rtol, atol, h0, h_m
     collisions of each listed pair is drawn from a Poisson law of mean C N_t N_p h (seeded by
     ``seed`` >= 0), limited so that no target bin goes negative, and their yields applied.
 
-    Returns (n_accepted, n_rejected, max relative change of the mass invariant over one step,
-    status): status 0 ok, 1 too many steps, 2 step size underflow.
+    Returns (n_accepted, n_rejected, max over steps of |change of the mass invariant| divided by
+    the sum of the absolute values of its terms (bins, sink, removed, supplied), status): status 0 ok, 1 too many steps, 2 step size underflow.
     """
     ns = y0.shape[0]
     nb = ns - 3
@@ -167,6 +184,9 @@ def integrate(Ts, Ss, k0, k1, lam, mass, src, y0, t0, t_out, rtol, atol, h0, h_m
     if nst > 0 and seed >= 0:
         np.random.seed(seed)
     draws = np.zeros(nst)
+    sc = np.ones(ns)
+    for k in range(nb):
+        sc[k] = mass[k]
     t = t0
     h = h0
     n_acc = 0
@@ -185,33 +205,33 @@ def integrate(Ts, Ss, k0, k1, lam, mass, src, y0, t0, t_out, rtol, atol, h0, h_m
                 need_jac = False
             hs = min(h, h_max, t_target - t)
             last = hs >= t_target - t
-            # W = I - hs d J  (J = Jt^T)
+            # W = I - hs d J  (J = Jt^T), factorised in mass units: W' = S W S^-1, S = diag(sc)
             for r in range(ns):
                 for c in range(ns):
-                    W[r, c] = -hs * d * Jt[c, r]
+                    W[r, c] = -hs * d * Jt[c, r] * sc[r] / sc[c]
                 W[r, r] += 1.0
             _lu_factor(W, piv)
             for k in range(ns):
                 k1v[k] = F0[k]
-            _lu_solve(W, piv, k1v)
+            _solve_scaled(W, piv, k1v, sc)
             for k in range(ns):
                 yt[k] = y[k] + 0.5 * hs * k1v[k]
             _rhs(Ts, Ss, k0, k1, lam, mass, src, yt, nb, Jscratch, F1, False)
             for k in range(ns):
                 k2v[k] = F1[k] - k1v[k]
-            _lu_solve(W, piv, k2v)
+            _solve_scaled(W, piv, k2v, sc)
             for k in range(ns):
                 k2v[k] += k1v[k]
                 y1[k] = y[k] + hs * k2v[k]
             _rhs(Ts, Ss, k0, k1, lam, mass, src, y1, nb, Jscratch, F2, True)
             for k in range(ns):
                 k3v[k] = F2[k] - e32 * (k2v[k] - F1[k]) - 2.0 * (k1v[k] - F0[k])
-            _lu_solve(W, piv, k3v)
+            _solve_scaled(W, piv, k3v, sc)
             err = 0.0
             neg = False
             for k in range(nb):
-                sc = atol + rtol * max(abs(y[k]), abs(y1[k]))
-                ek = abs(hs / 6.0 * (k1v[k] - 2.0 * k2v[k] + k3v[k])) / sc
+                wk = atol + rtol * max(abs(y[k]), abs(y1[k]))
+                ek = abs(hs / 6.0 * (k1v[k] - 2.0 * k2v[k] + k3v[k])) / wk
                 if ek > err:
                     err = ek
                 if y1[k] < -atol:
@@ -219,7 +239,7 @@ def integrate(Ts, Ss, k0, k1, lam, mass, src, y0, t0, t_out, rtol, atol, h0, h_m
             if not np.isfinite(err):
                 err = 1e10
             if err <= 1.0 and not neg:
-                m_before = _invariant(y, mass, nb)
+                m_before, m_scale = _invariant(y, mass, nb)
                 for k in range(ns):
                     y[k] = y1[k]
                 if nst > 0:
@@ -245,8 +265,8 @@ def integrate(Ts, Ss, k0, k1, lam, mass, src, y0, t0, t_out, rtol, atol, h0, h_m
                                     y[k] += nev * st_yield[i2, k]
                                 y[nb] += nev * st_sink[i2]
                                 draws[i2] = 0.0
-                m_after = _invariant(y, mass, nb)
-                dm = abs(m_after - m_before) / max(abs(m_before), 1e-300)
+                m_after, m_scale2 = _invariant(y, mass, nb)
+                dm = abs(m_after - m_before) / max(m_scale, m_scale2, 1e-300)
                 if dm > max_dm:
                     max_dm = dm
                 t = t + hs if not last else t_target

@@ -43,6 +43,7 @@ __all__ = [
     "supercatastrophic_onset",
     "CollisionTensor",
     "collision_tensor",
+    "fold_tail",
 ]
 
 
@@ -257,12 +258,54 @@ def collision_tensor(edges, masses, rho, qstar, lr_slope, coeff, velocity, q_fra
     S[I[d], J[d]] = C[d] * sink[d]
     Ts = 0.5 * (T + T.transpose(1, 0, 2))
     Ss = 0.5 * (S + S.T)
-    nz = Ts != 0.0
-    anynz = nz.any(axis=2)
-    k0 = np.where(anynz, nz.argmax(axis=2), 0).astype(np.int64)
-    k1 = np.where(anynz, nb - nz[:, :, ::-1].argmax(axis=2), 0).astype(np.int64)
+    k0, k1 = _k_range(Ts)
     return CollisionTensor(
         Ts=np.ascontiguousarray(Ts), Ss=np.ascontiguousarray(Ss), k0=k0, k1=k1,
         st_target=I[stoch].astype(np.int64), st_projectile=J[stoch].astype(np.int64),
         st_coeff=C[stoch].copy(), st_yield=np.ascontiguousarray(Y[stoch]), st_sink=sink[stoch].copy(),
     )
+
+
+def _k_range(Ts):
+    nb = Ts.shape[0]
+    nz = Ts != 0.0
+    anynz = nz.any(axis=2)
+    k0 = np.where(anynz, nz.argmax(axis=2), 0).astype(np.int64)
+    k1 = np.where(anynz, nb - nz[:, :, ::-1].argmax(axis=2), 0).astype(np.int64)
+    return k0, k1
+
+
+def fold_tail(tensor: CollisionTensor, n_tail: int, alpha, ghost_masses) -> CollisionTensor:
+    """Fold a power-law *tail* of ghost bins below the grid into the kernel (one population).
+
+    ``tensor`` was built on a grid extended by ``n_tail`` ghost bins below the real grid (indices
+    0 .. n_tail-1).  The ghosts are not state variables: ghost bin g holds ``alpha[g] * N_0``
+    bodies (N_0 the real smallest bin), i.e. a power law continuing the distribution below the grid.
+    Ghosts act only as projectiles on real bins (real targets lose mass to them; the ghost
+    collisions among themselves are off the grid and dropped).  Everything a collision puts into a
+    ghost bin goes to the sink, and a consumed ghost projectile takes its own mass out of the sink
+    again, so mass stays exactly conserved on the real grid.  This is a boundary condition that
+    removes the "wave" of a sharp small-size cut-off (O'Brien & Greenberg 2003, Sect. 4).
+    """
+    if tensor.st_target.size:
+        raise ValueError("a power-law tail cannot be combined with the stochastic mode")
+    Ts, Ss = tensor.Ts, tensor.Ss
+    g = int(n_tail)
+    alpha = np.asarray(alpha, dtype=float)
+    gm = np.asarray(ghost_masses, dtype=float)
+    # ghost outputs (bodies in ghost bins) become sink mass
+    S = Ss + Ts[:, :, :g] @ gm
+    T = Ts[:, :, g:].copy()
+    # one ghost partner: pair (ghost h, real j) -> (real 0, real j) with weight alpha_h
+    A = np.tensordot(alpha, T[:g, g:, :], axes=(0, 0))          # (n, n): projectile j, output k
+    As = alpha @ S[:g, g:]
+    T = T[g:, g:, :]
+    S = S[g:, g:].copy()
+    T[0, :, :] += A
+    T[:, 0, :] += A
+    S[0, :] += As
+    S[:, 0] += As
+    k0, k1 = _k_range(T)
+    return CollisionTensor(Ts=np.ascontiguousarray(T), Ss=np.ascontiguousarray(S), k0=k0, k1=k1,
+                           st_target=tensor.st_target, st_projectile=tensor.st_projectile,
+                           st_coeff=tensor.st_coeff, st_yield=tensor.st_yield, st_sink=tensor.st_sink)
