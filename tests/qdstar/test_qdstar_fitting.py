@@ -1,0 +1,85 @@
+"""Eq. 6 fit in ln Q: exact recovery without noise, uncertainties, R_weak propagation."""
+import math
+
+import numpy as np
+import pytest
+
+from qdstar.fitting import fit_threshold_law, r_weak_gradient
+from qdstar.laws import published_law
+from qdstar.synthetic import PAPER_RADII
+
+R = np.array(PAPER_RADII)
+
+
+@pytest.mark.parametrize("mat,vel", [("basalt", "3km/s"), ("basalt", "5km/s"), ("ice", "3km/s"), ("ice", "0.5km/s")])
+def test_noise_free_recovery(mat, vel):
+    law = published_law(mat, vel)
+    fit = fit_threshold_law(R, law.qdstar(R), rho=law.rho)
+    assert fit.law.Q0 == pytest.approx(law.Q0, rel=1e-6)
+    assert fit.law.B == pytest.approx(law.B, rel=1e-6)
+    assert fit.law.a == pytest.approx(law.a, abs=1e-7)
+    assert fit.law.b == pytest.approx(law.b, abs=1e-7)
+    assert fit.r_weak == pytest.approx(law.r_weak(), rel=1e-6)
+    assert fit.chi2 < 1e-16
+
+
+def test_r_weak_gradient_matches_finite_difference():
+    law = published_law("basalt", "3km/s")
+    th = np.array([math.log(law.Q0), math.log(law.B), law.a, law.b])
+    ln_rw, g = r_weak_gradient(th, law.rho)
+    assert math.exp(ln_rw) == pytest.approx(law.r_weak(), rel=1e-12)
+    for i in range(4):
+        h = np.zeros(4)
+        h[i] = 1e-6
+        fd = (r_weak_gradient(th + h, law.rho)[0] - r_weak_gradient(th - h, law.rho)[0]) / 2e-6
+        assert g[i] == pytest.approx(fd, rel=1e-6)
+
+
+def test_noisy_fit_within_reported_errors_and_bootstrap():
+    law = published_law("basalt", "3km/s")
+    rng = np.random.default_rng(7)
+    radii = np.logspace(np.log10(3), 7, 16)
+    sig = 0.05
+    y = law.qdstar(radii) * np.exp(sig * rng.standard_normal(radii.size))
+    fit = fit_threshold_law(radii, y, rho=law.rho, sigma=np.full(radii.size, sig), sigma_is_ln=True,
+                            error_scale="absolute", bootstrap=200, seed=3)
+    U = fit.law.uncertainties
+    # 16 radii, known Gaussian errors: 3-sigma (99.7 %) bounds on each parameter
+    assert abs(math.log(fit.law.Q0 / law.Q0)) < 3 * U["ln_Q0"]
+    assert abs(math.log(fit.law.B / law.B)) < 3 * U["ln_B"]
+    assert abs(fit.law.a - law.a) < 3 * U["a"]
+    assert abs(fit.law.b - law.b) < 3 * U["b"]
+    assert abs(fit.r_weak - law.r_weak()) < 3 * fit.r_weak_sigma
+    # the residual bootstrap and the covariance agree to within a factor 1.5 on every parameter
+    ratio = fit.bootstrap["theta_std"] / np.sqrt(np.diag(fit.cov))
+    assert np.all((ratio > 1 / 1.5) & (ratio < 1.5))
+    assert 1 / 1.5 < fit.bootstrap["r_weak_std"] / fit.r_weak_sigma < 1.5
+    ds = fit.to_dataset()
+    for v in ds.variables:
+        assert "units" in ds[v].attrs and "long_name" in ds[v].attrs, v
+
+
+def test_error_scales():
+    law = published_law("ice", "3km/s")
+    rng = np.random.default_rng(0)
+    y = law.qdstar(R) * np.exp(0.05 * rng.standard_normal(R.size))
+    s = np.full(R.size, 0.05)
+    f_abs = fit_threshold_law(R, y, rho=law.rho, sigma=s, sigma_is_ln=True, error_scale="absolute")
+    f_chi = fit_threshold_law(R, y, rho=law.rho, sigma=s, sigma_is_ln=True, error_scale="chi2")
+    f_max = fit_threshold_law(R, y, rho=law.rho, sigma=s, sigma_is_ln=True)
+    assert f_abs.scale == 1.0
+    assert f_chi.scale == pytest.approx(f_chi.chi2 / 4)
+    assert f_max.scale == pytest.approx(max(1.0, f_chi.chi2 / 4))
+    np.testing.assert_allclose(f_chi.cov, f_abs.cov * f_chi.scale, rtol=1e-10)
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"radius": [1, 2, 3], "qbar": [1, 2, 3]}, "at least 4 radii"),
+    ({"radius": [1, -2, 3, 4], "qbar": [1, 2, 3, 4]}, "radius="),
+    ({"radius": [1, 2, 3, 4], "qbar": [1, 2, np.nan, 4]}, "qbar="),
+    ({"radius": [1, 2, 3, 4], "qbar": [1, 2, 3, 4], "error_scale": "foo"}, "error_scale='foo'"),
+])
+def test_bad_input(kw, match):
+    kw.setdefault("rho", 2.7)
+    with pytest.raises(ValueError, match=match):
+        fit_threshold_law(**kw)
