@@ -8,8 +8,16 @@ Quick use::
     >>> law.r_weak() / 100       # radius of the weakest body, m
 
 Units are CGS throughout (cm, g, s, erg).
+
+Modules: ``laws`` (Eqs. 6-7), ``shoemaker`` (Eqs. 4-5), ``parabola`` (Section 4.1),
+``fitting`` (Eq. 6 fit), ``remnant`` (Eq. 8, ejection speeds), ``results`` (results.nc),
+``synthetic`` (synthetic campaigns), ``campaign`` (what ``qdstar fit`` does), ``plots``, ``cli``.
+Only the light ones are imported here (no xarray on ``import qdstar``).
 """
 from .laws import ThresholdLaw, published_law, published_laws
+from .parabola import ThresholdFit, fit_threshold
+from .remnant import escape_speed, largest_remnant_fraction
+from .shoemaker import shoemaker_mean, shoemaker_weights
 from .tables import Material, material, material_names
 from .units import parse_quantity
 
@@ -23,4 +31,10 @@ __all__ = [
     "material",
     "material_names",
     "parse_quantity",
+    "ThresholdFit",
+    "fit_threshold",
+    "escape_speed",
+    "largest_remnant_fraction",
+    "shoemaker_mean",
+    "shoemaker_weights",
 ]

@@ -33,7 +33,6 @@ import math
 
 import numpy as np
 import scipy.constants as sc
-import xarray as xr
 
 __all__ = ["G_CGS", "largest_remnant_fraction", "q_ratio_for_fraction", "fit_slope", "fit_slope_groups",
            "escape_speed", "fit_line", "fit_ejection_speed", "SlopeFit"]
@@ -171,7 +170,7 @@ def fit_line(x, y):
 
 
 def fit_ejection_speed(radius, f, speed, target_mass, f_range=(0.15, 0.8),
-                       r_norm_min: float = 1.0e5) -> xr.Dataset:
+                       r_norm_min: float = 1.0e5):
     """Linear fits of the largest remnant's ejection speed vs M_lr/M_pb (Section 4.4).
 
     Parameters: per run, ``radius`` (cm), ``f`` = M_lr/M_pb, ``speed`` (cm/s), ``target_mass`` (g).
@@ -179,6 +178,8 @@ def fit_ejection_speed(radius, f, speed, target_mass, f_range=(0.15, 0.8),
     ``radius``, v0 and v1 of v = v0 + v1 f (cm/s) with 1-sigma errors and the number of runs, and
     scalars u0, u1 of v / v_esc = u0 + u1 f pooled over radii >= ``r_norm_min`` (cm).
     """
+    import xarray as xr
+
     r = np.asarray(radius, dtype=float)
     f = np.asarray(f, dtype=float)
     v = np.asarray(speed, dtype=float)
