@@ -12,13 +12,13 @@ CGS inside (cm, g, s, erg); see the module docstrings for conventions.
 """
 from .bins import SizeGrid, sphere_diameter, sphere_mass
 from .cascade import Cascade, Population
-from .io import cumulative, differential, n_greater, read_observed_mainbelt, save_dataset
+from .io import cumulative, differential, load_fit_law, n_greater, read_observed_mainbelt, save_dataset
 from .outcomes import PowerLawStrength, remnant_fraction
 from .rates import MAIN_BELT_P_I, MAIN_BELT_V, intrinsic_probability
 from .theory import dohnanyi_slope, obrien_greenberg_slope
 
 __all__ = [
     "SizeGrid", "sphere_mass", "sphere_diameter", "Cascade", "Population", "cumulative", "differential",
-    "n_greater", "read_observed_mainbelt", "save_dataset", "PowerLawStrength", "remnant_fraction",
+    "n_greater", "read_observed_mainbelt", "save_dataset", "load_fit_law", "PowerLawStrength", "remnant_fraction",
     "MAIN_BELT_P_I", "MAIN_BELT_V", "intrinsic_probability", "dohnanyi_slope", "obrien_greenberg_slope",
 ]

@@ -152,16 +152,57 @@ def read_observed_mainbelt() -> xr.Dataset:
     )
 
 
-def load_fit_law(path):
-    """A strength law fitted by ``qdstar fit``, read from its FIT.nc file.
+def load_fit_law(path, material: str | None = None, velocity=None):
+    """A strength law fitted by ``qdstar fit``, read from its FIT.nc file, as a qdstar.ThresholdLaw.
 
-    Uses the reader of ``qdstar.fitting`` when it is available.
+    FIT.nc (``qdstar.campaign``) holds one entry per (material, velocity) along dimension ``law``:
+    ``law_material``, ``law_velocity`` (cm/s), ``Q0`` (erg/g), ``B`` (erg cm^3 g^-2), ``a``, ``b``,
+    ``rho`` (g/cm^3) and ``s`` (slope of Eq. 8); the fitted radius range is taken from
+    ``mean_radius``.  The single-fit layout of ``qdstar.fitting.LawFit.to_dataset`` (scalars,
+    ``r_min``/``r_max``, material in the attributes) is read too.  With several laws in the file,
+    ``material`` and ``velocity`` (cm/s or "3km/s") select one; a wrong choice raises ValueError
+    listing what the file holds.
     """
-    try:
-        from qdstar import fitting  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - depends on the other package landing
-        raise ImportError("qdstar.fitting is not available; cannot read a fitted law") from exc
-    reader = getattr(fitting, "load_law", None) or getattr(fitting, "read_fit", None)
-    if reader is None:
-        raise ImportError("qdstar.fitting has no law reader (load_law / read_fit)")
-    return reader(path)
+    from qdstar.laws import ThresholdLaw
+    from qdstar.units import parse_quantity
+
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"path={str(path)!r}: no such FIT.nc file")
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    for name in ("Q0", "B", "a", "b", "rho"):
+        if name not in ds:
+            raise ValueError(f"{path}: variable {name!r} missing; not a FIT.nc written by `qdstar fit`")
+    if "law" not in ds["Q0"].dims:                      # LawFit.to_dataset: one law, scalars
+        mat = ds.attrs.get("material", "")
+        vel = ds.attrs.get("velocity_cm_s", float("nan"))
+        return ThresholdLaw(Q0=float(ds.Q0), B=float(ds.B), a=float(ds.a), b=float(ds.b), rho=float(ds.rho),
+                            material=str(mat), velocity=None if not np.isfinite(vel) else float(vel),
+                            r_min=float(ds.get("r_min", 3.0)), r_max=float(ds.get("r_max", 1e7)),
+                            citation=f"qdstar fit, {path.name}")
+    mats = [str(m) for m in ds["law_material"].values]
+    vels = [float(v) for v in ds["law_velocity"].values]
+    ok = np.isfinite(ds["Q0"].values) & np.isfinite(ds["B"].values)
+    pick = list(np.nonzero(ok)[0])
+    if material is not None:
+        pick = [i for i in pick if mats[i] == str(material).strip().lower()]
+    if velocity is not None:
+        v = parse_quantity(velocity, "velocity", "velocity")
+        pick = [i for i in pick if abs(vels[i] - v) <= 0.01 * v]
+    have = "; ".join(f"{m} at {v / 1e5:g} km/s" for m, v, o in zip(mats, vels, ok) if o)
+    if len(pick) != 1:
+        raise ValueError(f"{path}: material={material!r}, velocity={velocity!r} select {len(pick)} fitted laws; "
+                         f"the file holds: {have or 'none'}")
+    i = int(pick[0])
+    r_min, r_max = 3.0, 1.0e7
+    if "mean_radius" in ds:
+        w = np.array([str(m) == mats[i] for m in ds["mean_material"].values]) & \
+            (np.abs(ds["mean_velocity"].values - vels[i]) <= 0.01 * vels[i])
+        if w.any():
+            r_min, r_max = float(ds["mean_radius"].values[w].min()), float(ds["mean_radius"].values[w].max())
+    s = float(ds["s"].values[i]) if "s" in ds else float("nan")
+    return ThresholdLaw(Q0=float(ds.Q0.values[i]), B=float(ds.B.values[i]), a=float(ds.a.values[i]),
+                        b=float(ds.b.values[i]), rho=float(ds.rho.values[i]), material=mats[i], velocity=vels[i],
+                        r_min=r_min, r_max=r_max, citation=f"qdstar fit, {path.name}",
+                        s=s if np.isfinite(s) and s > 0 else None)

@@ -55,3 +55,27 @@ def test_initial_distribution_matches_observed_above_break():
     np.testing.assert_allclose(cum[w], observed_cumulative(e[w]), rtol=1e-10)
     k = g.index_of(1e5)
     assert cum[k] == pytest.approx(observed_cumulative(1e7) * (g.edges[k] / 1e7) ** -1.2, rel=1e-10)
+
+
+def test_fitted_law_from_fit_nc(tmp_path):
+    """A law fitted by qdstar (synthetic campaign from the 3 km/s basalt law) drives the cascade."""
+    import qdstar
+    from qdstar.campaign import fit_campaign
+    from qdstar.synthetic import synthetic_dataset
+
+    true = qdstar.published_law("basalt", "3km/s")
+    fit = fit_campaign(synthetic_dataset([true], seed=1, noise=0.02)).dataset
+    path = tmp_path / "FIT.nc"
+    fit.to_netcdf(path)
+    law = ev.load_fit_law(path)
+    assert law.material == "basalt" and law.velocity == pytest.approx(3e5)
+    # the fit recovers the generating law to the synthetic noise level over the fitted range
+    r = np.geomspace(law.r_min, law.r_max, 7)
+    np.testing.assert_allclose(law.qdstar(r), true.qdstar(r), rtol=0.1)
+    assert law.s == pytest.approx(true.s, abs=0.05)
+    with pytest.raises(ValueError, match="holds: basalt at 3 km/s"):
+        ev.load_fit_law(path, material="ice")
+    g = ev.SizeGrid("100m", "100km", 10**0.2)
+    model = ev.Cascade(g, [ev.Population("fit", law, initial=1e5 * (g.centres / 1e5) ** -2.5)])
+    np.testing.assert_allclose(model.qstar[0], law.qdstar(g.centres / 2), rtol=1e-14)
+    assert model.run("100Myr", n_out=2).attrs["max_step_mass_error"] < 1e-10
