@@ -71,8 +71,6 @@ KEY = ("material", "velocity", "target_radius", "angle", "impactor_mass", "seed"
 #: variables that define one Q_D* determination (Section 4.1: >= 3 runs varying impactor mass).
 GROUP = ("material", "velocity", "target_radius", "angle")
 
-#: relative tolerance for "the same" speed, radius, angle when grouping runs.
-_GROUP_RTOL = 1e-6
 #: relative tolerance of the check Q == m_p v^2 / (2 M_pb).
 _Q_RTOL = 1e-6
 
@@ -239,33 +237,31 @@ def _runs(idx, n) -> str:
     return f"run {shown} ({len(idx)} of {n})"
 
 
-def group_indices(ds: xr.Dataset, by=GROUP) -> list[tuple[tuple, np.ndarray]]:
-    """Indices of the runs in each group of equal ``by`` values (floats equal to 1e-6 relative).
+def _quantise(x: np.ndarray) -> np.ndarray:
+    """Floats rounded to a 2^-20 (~1e-6) relative mantissa step, for grouping nearly equal values."""
+    m, e = np.frexp(np.asarray(x, dtype=float))
+    return np.ldexp(np.round(m * 2.0**20) / 2.0**20, e)
 
-    Returns a list of (key, indices), key = tuple of the group's values (first member's),
-    sorted by key.
+
+def group_indices(ds: xr.Dataset, by=GROUP) -> list[tuple[tuple, np.ndarray]]:
+    """Indices of the runs in each group of equal ``by`` values.
+
+    Strings must be equal; floats are compared after rounding to a relative step of 2^-20
+    (~1e-6), so values written with a few digits of round-off fall into one group.  Returns a
+    list of (key, indices), key = tuple of the group's values (first member's), sorted by key.
+    O(n) in the number of runs.
     """
-    n = ds.sizes["run"]
-    cols = [ds[v].values for v in by]
-    groups: list[tuple[tuple, list]] = []
-    for i in range(n):
-        key = tuple(c[i] for c in cols)
-        for gk, members in groups:
-            if all(_same(a, b) for a, b in zip(key, gk)):
-                members.append(i)
-                break
-        else:
-            groups.append((key, [i]))
-    out = [(tuple(_hashable(k) for k in gk), np.array(m)) for gk, m in groups]
+    cols = []
+    for v in by:
+        vals = ds[v].values
+        cols.append(vals.astype(str) if vals.dtype.kind in "OUS" else _quantise(vals))
+    groups: dict[tuple, list] = {}
+    for i, key in enumerate(zip(*[c.tolist() for c in cols])):
+        groups.setdefault(key, []).append(i)
+    raw = [ds[v].values for v in by]
+    out = [(tuple(_hashable(r[m[0]]) for r in raw), np.array(m)) for m in groups.values()]
     out.sort(key=lambda t: tuple(str(x) if isinstance(x, str) else float(x) for x in t[0]))
     return out
-
-
-def _same(a, b) -> bool:
-    if isinstance(a, str) or isinstance(b, str):
-        return str(a) == str(b)
-    a, b = float(a), float(b)
-    return a == b or abs(a - b) <= _GROUP_RTOL * max(abs(a), abs(b))
 
 
 def validate(ds: xr.Dataset, min_group_size: int = 3) -> list[str]:
