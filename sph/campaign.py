@@ -54,6 +54,7 @@ __all__ = [
     "run_campaign",
     "make_runner",
     "record_to_dataset",
+    "qdstar_dataset",
     "read_run_file",
     "main",
 ]
@@ -462,7 +463,68 @@ def run_campaign(campaign: Campaign, output, *, runs_dir=None, executor: str = "
     out = {"records": _ordered(done_records, order), "n_new": n_new, "n_resumed": n_resumed}
     if campaign.mode == "qdstar":
         out["qdstar"] = [s.result() for s in searches]
+        out["qdstar_file"], out["selected_file"] = _write_qdstar_files(out["qdstar"], output, attrs)
     return out
+
+
+def qdstar_dataset(results, attrs: dict | None = None):
+    """Dataset along ``group`` of the driver's Q_D* results (CGS), with Table III's Qbar_D*(R)."""
+    import xarray as xr
+
+    from qdstar.laws import published_law
+
+    def law_mean(r):
+        try:
+            return published_law(r.material, r.velocity).qdstar(r.target_radius)
+        except ValueError:
+            return math.nan
+
+    cols = {
+        "material": ("str", "1", "target material", [r.material for r in results]),
+        "velocity": ("f8", "cm s-1", "impact speed", [r.velocity for r in results]),
+        "target_radius": ("f8", "cm", "target radius", [r.target_radius for r in results]),
+        "angle": ("f8", "degree", "impact angle from the surface normal", [r.angle for r in results]),
+        "target_mass": ("f8", "g", "target mass", [r.target_mass for r in results]),
+        "qdstar": ("f8", "erg g-1", "Q_D* of the three bracketing runs (Sect. 4.1 parabola)",
+                   [r.qdstar for r in results]),
+        "qdstar_sigma": ("f8", "erg g-1", "1-sigma uncertainty of Q_D* (sph.driver._fit_parabola)",
+                         [r.qdstar_err for r in results]),
+        "m_lif_star_fraction": ("f8", "1", "M_lif*/M_pb: largest intact fragment at Q_D*",
+                                [r.m_lif_fraction for r in results]),
+        "converged": ("i8", "1", "1 if three runs in the f window bracket 0.5", [int(r.converged) for r in results]),
+        "n_runs": ("i8", "1", "runs made by the driver for this group", [r.n_runs for r in results]),
+        "law_qbar_dstar": ("f8", "erg g-1", "Table III Qbar_D*(R) (angle-averaged law) at this radius",
+                           [law_mean(r) for r in results]),
+    }
+    data = {}
+    for name, (dtype, units, long_name, vals) in cols.items():
+        arr = np.array([str(v) for v in vals], dtype=object) if dtype == "str" else np.asarray(
+            vals, dtype=np.float64 if dtype == "f8" else np.int64)
+        data[name] = ("group", arr, {"units": units, "long_name": long_name})
+    ds = xr.Dataset(data)
+    ds["ratio_to_law"] = ds["qdstar"] / ds["law_qbar_dstar"]
+    ds["ratio_to_law"].attrs = {"units": "1", "long_name": "Q_D*(alpha) / Table III Qbar_D*(R)"}
+    ds.attrs.update({"Conventions": "CF-1.10", "title": "Q_D* per group from the sph driver",
+                     "references": "Benz & Asphaug (1999), Icarus 142, 5-20"})
+    if attrs:
+        ds.attrs.update({k: v for k, v in attrs.items() if k in ("campaign_fingerprint", "synthetic")})
+    return ds
+
+
+def _write_qdstar_files(results, output: Path, attrs: dict):
+    """<stem>_qdstar.nc (one entry per group) and <stem>_selected.nc (the three fitted runs of each
+    converged group: what Sect. 4.1 fits; ``qdstar fit`` on it reproduces the driver's Q_D*)."""
+    stem = output.with_suffix("")
+    qpath = Path(f"{stem}_qdstar.nc")
+    write_atomic(qdstar_dataset(results, attrs), qpath)
+    chosen = [r.records[i] for r in results if r.converged for i in r.used]
+    spath = None
+    if chosen:
+        spath = Path(f"{stem}_selected.nc")
+        ds = record_to_dataset(chosen, attrs)
+        ds.attrs["history"] = "the three runs per group fitted by the sph Q_D* driver"
+        write_atomic(ds, spath)
+    return qpath, spath
 
 
 def _ordered(records: dict, order: dict) -> list[dict]:
@@ -511,6 +573,8 @@ def execute(args) -> int:
                        scheduler=args.scheduler, progress=not args.no_progress,
                        log=lambda s: print(s, file=sys.stderr))
     print(f"{len(out['records'])} runs in {args.output} ({out['n_new']} new, {out['n_resumed']} resumed)")
+    if out.get("qdstar_file"):
+        print(f"Q_D* per group in {out['qdstar_file']}; fitted runs in {out['selected_file']}")
     for res in out.get("qdstar", []):
         print(res.summary())
     return 0

@@ -205,8 +205,9 @@ class ImpactSpec:
     angle : degrees, 0 <= angle <= 85 (``sph.scenarios.MAX_ANGLE``).
     impactor_mass : g (> 0).  Use :meth:`from_Q` to give Q = m_p v^2 / (2 M_t) instead.
     n_target : target particles (>= 1; the paper used 42,000).
-    n_impactor : impactor particles, or None for the scene builder's rule (Sect. 3.4: 800 at
-        3-5 km/s, 7000 at 0.5 km/s).
+    n_impactor : impactor particles (int), "matched" (the target's spacing), or None / "paper"
+        for the Sect. 3.4 rule of ``sph.scenarios`` (800 at 3-5 km/s, 7000 at 0.5 km/s, scaled by
+        n_target / 42,000).
     seed : random seed (flaws, lattice jitter), integer >= 0.
     end_rule : :class:`EndRule`.
     options : extra keyword arguments for the scene builder (plain, hashable values).
@@ -219,7 +220,7 @@ class ImpactSpec:
     impactor_mass: float
     impactor_material: str | None = None
     n_target: int = 42000
-    n_impactor: int | None = None
+    n_impactor: int | str | None = None
     seed: int = 0
     end_rule: EndRule = field(default_factory=EndRule)
     options: tuple = ()
@@ -249,8 +250,9 @@ class ImpactSpec:
                              f"0 <= angle <= {MAX_ANGLE:g} degrees from the surface normal")
         if not _is_int(self.n_target) or self.n_target < 1:
             raise ValueError(f"n_target={self.n_target!r} is not allowed; need an integer >= 1 (target particles)")
-        if self.n_impactor is not None and (not _is_int(self.n_impactor) or self.n_impactor < 1):
-            raise ValueError(f"n_impactor={self.n_impactor!r} is not allowed; need an integer >= 1 or None")
+        ni = self.n_impactor
+        if ni is not None and ni not in ("paper", "matched") and (not _is_int(ni) or ni < 1):
+            raise ValueError(f"n_impactor={ni!r} is not allowed; need an integer >= 1, 'paper', 'matched' or None")
         if not _is_int(self.seed) or self.seed < 0:
             raise ValueError(f"seed={self.seed!r} is not allowed; need an integer >= 0")
         if not isinstance(self.end_rule, EndRule):
@@ -437,7 +439,7 @@ class SyntheticRunner:
             "largest_intact_fragment_mass": f * f * m_t,
             "largest_remnant_speed": (1.0 - f) * escape_speed(m_t, spec.target_radius),
             "n_target_particles": spec.n_target,
-            "n_impactor_particles": spec.n_impactor or 800,
+            "n_impactor_particles": spec.n_impactor if _is_int(spec.n_impactor) else 800,
             "end_time": 0.0,
             "n_steps": 0,
             "end_reason": "synthetic",

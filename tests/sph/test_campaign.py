@@ -78,6 +78,19 @@ def test_qdstar_campaign_recovers_known_thresholds(tmp_path):
         assert res.converged
         # noise sigma_f = 0.02 and |df/dlnQ| = 1/2 at Q_D*: sigma(ln Q_D*) ~ 0.04; 5 sigma bound
         assert abs(np.log(res.qdstar / true)) < 0.2
+    # the group summary and the selected runs; qdstar's own fit of the selected runs gives the
+    # driver's Q_D* (same parabola through the same three runs)
+    qd = xr.load_dataset(out["qdstar_file"])
+    assert qd.sizes["group"] == 6 and np.all(qd.converged.values == 1)
+    for v in qd.data_vars:
+        assert "units" in qd[v].attrs and "long_name" in qd[v].attrs
+    sel = read_results(out["selected_file"])
+    assert sel.sizes["run"] == 18 and validate(sel) == []
+    from qdstar.campaign import fit_campaign
+
+    cf = fit_campaign(sel, f_sigma=0.02)
+    got = sorted(fit.q_dstar for _, fit in cf.thresholds)
+    assert np.allclose(got, sorted(qd.qdstar.values), rtol=1e-9)
 
 
 def test_explicit_mode(tmp_path):

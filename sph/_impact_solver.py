@@ -1,0 +1,127 @@
+"""The SPH runner behind :func:`sph.run.simulate_impact`: scene -> run with the end rule -> analysis.
+
+Orchestration only (no physics here): the scene comes from ``sph.scenarios.scene_from_spec``, the
+EOS from ``sph.eos.tillotson``, strength and fracture from ``sph.solids.solid_modules`` (with the
+lithostatic overburden of the bodies that need it, ``ImpactScene.lithostatic_modules``), time
+stepping from ``sph.simulation.Simulation`` and the analysis from ``sph.outcome.analyse``.
+
+Solver options (keys of ``ImpactSpec.options`` that are not scene-builder keywords):
+
+``artificial_stress`` : eps of the Monaghan/Gray artificial stress, or None (default None: the
+    1994-1999 Benz & Asphaug runs had none; fracture removes the tension that drives the tensile
+    instability);
+``courant`` (0.3), ``correction`` (False: no linear-consistency matrix on gradv),
+``plastic`` (True: von Mises yielding), ``gravity_analysis`` (True: bound aggregate in the analysis).
+
+No self-gravity acts during the impact (Sect. 3.2): gravity enters through the overburden in
+the fracture criterion and through the bound-aggregate analysis of the final state.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from qdstar.tables import material as _material
+
+from .run import EndMonitor, ImpactSpec, escape_speed
+
+SOLVER_OPTIONS = {"artificial_stress": None, "courant": 0.3, "correction": False, "plastic": True,
+                  "gravity_analysis": True}
+
+
+def split_options(options) -> tuple[dict, dict]:
+    """(scene-builder keywords, solver options with defaults) from ``ImpactSpec.options``."""
+    opts = dict(options or ())
+    solver = {k: opts.pop(k) for k in list(opts) if k in SOLVER_OPTIONS}
+    return opts, {**SOLVER_OPTIONS, **solver}
+
+
+def build(spec: ImpactSpec):
+    """(scene, Simulation, solver options) of ``spec``, ready to run."""
+    from . import eos, solids
+    from .scenarios import scene_from_spec
+    from .simulation import Simulation
+
+    scene_opts, sopt = split_options(spec.options)
+    scene = scene_from_spec(replace(spec, options=tuple(sorted(scene_opts.items()))))
+    p = scene.to_particles(solid=True)
+    materials = [eos.tillotson(name) for name in scene.materials]
+    eps_as = sopt["artificial_stress"]
+    modules = solids.solid_modules(list(scene.materials), plastic=bool(sopt["plastic"]),
+                                   lithostatic=scene.lithostatic_modules(), artificial_stress=eps_as)
+    kw = dict(solid=True, courant=float(sopt["courant"]), correction=bool(sopt["correction"]))
+    if eps_as is not None:
+        kw.update(artificial_stress=True, dp=float(scene.spacing[0]))
+    sim = Simulation(p, materials, modules, **kw)
+    return scene, sim, sopt
+
+
+def _probe(p, target, m_target, v0):
+    """(mass-weighted mean target damage, largest intact target fragment speed in cm/s)."""
+    from .fragments import find_fragments
+
+    d_mean = float(np.dot(p.m[target], p.damage[target]) / m_target)
+    fr = find_fragments(p.x, p.v, p.m, p.damage, p.h, select=target)
+    if fr.sizes["fragment"] == 0:
+        return d_mean, 0.0
+    return d_mean, float(np.linalg.norm(fr["velocity"].values[0] - v0))
+
+
+def simulate(spec: ImpactSpec, *, snapshots=None, snapshot_every: int = 0, progress: bool = False) -> dict:
+    """Run ``spec`` with the SPH solver; returns the runner dict of :data:`sph.run.RUNNER_KEYS`."""
+    from .outcome import analyse
+
+    scene, sim, sopt = build(spec)
+    p = sim.p
+    target = np.asarray(p.body == 0)
+    m_target = float(p.m[target].sum())
+    v0 = np.asarray(scene.target_com_velocity, dtype=float)
+    c_l = _material(scene.target_material).longitudinal_sound_speed
+    crossing = 2.0 * scene.target_radius / c_l
+    monitor = EndMonitor(spec.end_rule, crossing, escape_speed(scene.target_mass, scene.target_radius))
+    t_contact = float(scene.time_to_contact)
+    k = int(spec.end_rule.check_every)
+    snapdir = Path(snapshots) if snapshots else None
+    if snapdir is not None:
+        snapdir.mkdir(parents=True, exist_ok=True)
+    state = {"reason": None, "n_snap": 0}
+
+    def snap():
+        sim.write_snapshot(snapdir / f"snap_{state['n_snap']:05d}.nc")
+        state["n_snap"] += 1
+
+    if snapdir is not None:
+        snap()
+
+    def callback(s):
+        if snapdir is not None and snapshot_every and s.steps % snapshot_every == 0:
+            snap()
+        if s.steps % k:
+            return False
+        d_mean, v_lr = _probe(s.p, target, m_target, v0)
+        state["reason"] = monitor.update(s.t - t_contact, d_mean, v_lr)
+        return state["reason"] is not None
+
+    t_end = t_contact + monitor.t_cap * (1.0 + 1e-9)
+    sim.run(t_end, progress=progress, callback=callback)
+    if state["reason"] is None:
+        state["reason"] = "time_cap"
+    if snapdir is not None:
+        snap()
+    out = analyse(p, scene.target_mass, v0, select=target, gravity=bool(sopt["gravity_analysis"]))
+    return {
+        "target_mass": float(scene.target_mass),
+        "impactor_radius": float(scene.impactor_radius),
+        "impactor_mass": float(scene.impactor_mass),
+        "largest_remnant_mass": float(out["largest_remnant_mass"]),
+        "largest_intact_fragment_mass": float(out["largest_intact_fragment_mass"]),
+        "largest_remnant_speed": float(out["largest_remnant_speed"]),
+        "n_target_particles": int(scene.n_target),
+        "n_impactor_particles": int(scene.n_impactor),
+        "end_time": float(sim.t),
+        "n_steps": int(sim.steps),
+        "end_reason": state["reason"],
+    }
