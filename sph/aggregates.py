@@ -7,8 +7,8 @@ Units of the binding test
     M_u, centre of mass X_u, velocity V_u and a softening radius: for a fragment its
     equivalent-sphere radius sqrt(tr I / (1.2 M)) (exact for a uniform sphere), for a particle
     ``particle_softening * h`` (default 0.5 h, about the radius (3 m / 4 pi rho)^(1/3) = 0.62 dx
-    of the particle's own volume when h = 1.2 dx).  Potentials use pytreegrav's M4-spline
-    softening with these radii as the compact support, so two units further apart than their radii
+    of the particle's own volume when h = 1.2 dx).  Potentials use the M4-spline softened
+    potential with these radii as the compact support, so two units further apart than their radii
     interact as point masses (exact for spheres).
 
 Iteration (the "well-known iterative procedure" of Sect. 3.3)
@@ -28,9 +28,16 @@ Connectedness
     The default only reports it: a bound cloud that has not re-collapsed yet at the end of the
     impact phase is still the future rubble pile.
 
-Potentials: ``pytreegrav.Potential`` / ``PotentialTarget`` with G = ``sph.lithostatic.G_CGS``;
-``method="bruteforce"`` (exact direct sum) for small N, ``"tree"`` (theta = 0.5) for large N; the
-default ``"adaptive"`` lets pytreegrav choose.
+Potentials (G = ``sph.lithostatic.G_CGS``, erg/g, negative)
+    ``method="direct"``: exact direct sum, a cached parallel numba kernel (:func:`potential_direct`)
+    with the cubic-spline (M4) softened potential of Price & Monaghan (2007, MNRAS 374, 1347),
+    support radius max(s_i, s_j) of the two units.  ``method="tree"``: ``pytreegrav.Potential`` /
+    ``PotentialTarget`` (Barnes-Hut, opening angle ``theta`` = 0.5, same softening kernel).
+    ``method="auto"`` (default) uses the direct sum up to ``direct_max`` = 20,000 units (<= 4e8
+    pair terms per iteration) and the tree above.  Reason: pytreegrav's tree code is a numba
+    jitclass that cannot be cached on disk, so its first call in every process compiles for
+    ~70 s (measured on the 2-core build machine under load); the direct kernel compiles once into
+    the numba cache.
 """
 from __future__ import annotations
 
@@ -38,12 +45,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pytreegrav
+from numba import njit, prange
 
 from .fragments import find_fragments, friends_of_friends, group_moments
 from .lithostatic import G_CGS
 
-__all__ = ["BoundAggregate", "find_bound_aggregate", "largest_remnant", "unit_table"]
+__all__ = ["BoundAggregate", "find_bound_aggregate", "largest_remnant", "unit_table", "potential_direct",
+           "spline_potential", "DIRECT_MAX"]
+
+DIRECT_MAX = 20000
 
 
 @dataclass
@@ -100,31 +110,76 @@ def unit_table(x, v, m, h, particle_fragment, n_fragments, particle_softening=0.
     return unit, mass, pos, vel, soft, n_units
 
 
-def _potential(pos_t, pos_s, m_s, soft_t, soft_s, G, method, theta, same):
-    if pos_s.shape[0] == 0 or pos_t.shape[0] == 0:
-        return np.zeros(pos_t.shape[0])
-    if same:
-        if pos_s.shape[0] == 1:
-            return np.zeros(1)
-        return pytreegrav.Potential(pos_s, m_s, softening=soft_s, G=G, theta=theta, method=method)
-    return pytreegrav.PotentialTarget(pos_t, pos_s, m_s, softening_target=soft_t, softening_source=soft_s,
-                                      G=G, theta=theta, method=method)
+@njit(cache=True, inline="always")
+def spline_potential(r, eps2):
+    """-1/r softened by a cubic-spline (M4) mass distribution of support radius eps2 (cm^-1).
+
+    Price & Monaghan (2007): with e = eps2 / 2 and q = r / e,
+    phi = [2/3 q^2 - 3/10 q^4 + 1/10 q^5 - 7/5] / e            (q < 1),
+    phi = [4/3 q^2 - q^3 + 3/10 q^4 - 1/30 q^5 - 8/5 + 1/(15 q)] / e   (1 <= q < 2),
+    phi = -1/r beyond.
+    """
+    if r >= eps2:
+        return -1.0 / r
+    e = 0.5 * eps2
+    q = r / e
+    q2 = q * q
+    if q < 1.0:
+        return (q2 * (2.0 / 3.0 - 0.3 * q2 + 0.1 * q2 * q) - 1.4) / e
+    return (q2 * (4.0 / 3.0 - q + 0.3 * q2 - q2 * q / 30.0) - 1.6 + 1.0 / (15.0 * q)) / e
 
 
-def _member_potential(members, pos, mass, soft, G, method, theta):
+@njit(cache=True, parallel=True)
+def potential_direct(xt, st, it, xs, ms, ss, js, G):
+    """Exact potential (erg/g) at targets from sources, softened with the M4 spline.
+
+    xt (T,3) cm, st (T,) softening radii cm, it (T,) int64 target ids; xs (S,3), ms (S,) g, ss (S,),
+    js (S,) int64 source ids; a source with the same id as the target is skipped (self).
+    Support radius of a pair: max(st_i, ss_j).
+    """
+    nt = xt.shape[0]
+    ns = xs.shape[0]
+    phi = np.zeros(nt)
+    for i in prange(nt):
+        acc = 0.0
+        for j in range(ns):
+            if js[j] == it[i]:
+                continue
+            d0 = xt[i, 0] - xs[j, 0]
+            d1 = xt[i, 1] - xs[j, 1]
+            d2 = xt[i, 2] - xs[j, 2]
+            r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            eps2 = max(st[i], ss[j])
+            if r == 0.0 and eps2 == 0.0:
+                continue
+            acc += ms[j] * spline_potential(r, eps2)
+        phi[i] = G * acc
+    return phi
+
+
+def _member_potential(members, pos, mass, soft, G, method, theta, direct_max=DIRECT_MAX):
     """Potential (erg/g) at every unit from the member units (self excluded)."""
-    phi = np.zeros(mass.shape[0])
+    n = mass.shape[0]
     mi = np.flatnonzero(members)
+    if method == "direct" or (method == "auto" and n <= direct_max):
+        ids = np.arange(n, dtype=np.int64)
+        return potential_direct(pos, soft, ids, pos[mi], mass[mi], soft[mi], ids[mi], G)
+    import pytreegrav
+
+    phi = np.zeros(n)
     ni = np.flatnonzero(~members)
-    phi[mi] = _potential(pos[mi], pos[mi], mass[mi], soft[mi], soft[mi], G, method, theta, True)
-    if ni.size:
-        phi[ni] = _potential(pos[ni], pos[mi], mass[mi], soft[ni], soft[mi], G, method, theta, False)
+    if mi.size > 1:
+        phi[mi] = pytreegrav.Potential(pos[mi], mass[mi], softening=soft[mi], G=G, theta=theta, method="tree")
+    if ni.size and mi.size:
+        phi[ni] = pytreegrav.PotentialTarget(pos[ni], pos[mi], mass[mi], softening_target=soft[ni],
+                                             softening_source=soft[mi], G=G, theta=theta, method="tree")
     return phi
 
 
 def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = G_CGS,
                          min_seed_particles: int = 10, max_iter: int = 50,
-                         particle_softening: float = 0.5, method: str = "adaptive", theta: float = 0.5,
+                         particle_softening: float = 0.5, method: str = "auto", theta: float = 0.5,
+                         direct_max: int = DIRECT_MAX,
                          connect_length: float | None = None, require_connected: bool = False,
                          **fragment_kw) -> BoundAggregate:
     """The largest gravitationally bound aggregate (see the module notes).
@@ -145,8 +200,8 @@ def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = 
         raise ValueError(f"G={G!r} must be a finite number > 0 (cm^3 g^-1 s^-2)")
     if not (isinstance(max_iter, int) and max_iter >= 1):
         raise ValueError(f"max_iter={max_iter!r} must be an integer >= 1")
-    if method not in ("adaptive", "tree", "bruteforce"):
-        raise ValueError(f"method={method!r} is not allowed; use 'adaptive', 'tree' or 'bruteforce'")
+    if method not in ("auto", "tree", "direct"):
+        raise ValueError(f"method={method!r} is not allowed; use 'auto', 'direct' or 'tree'")
     if fragments is None and damage is not None:
         fragments = find_fragments(x, v, m, damage, h, **fragment_kw)
     if fragments is None:
@@ -164,7 +219,7 @@ def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = 
     if n_frag > 0 and frag_count[0] >= min_seed_particles:
         seed_kind, seed_unit = "fragment", 0
     else:
-        phi_all = _member_potential(np.ones(n_units, bool), upos, umass, usoft, G, method, theta)
+        phi_all = _member_potential(np.ones(n_units, bool), upos, umass, usoft, G, method, theta, direct_max)
         seed_unit = int(np.argmin(phi_all))
         seed_kind = "potential_minimum"
 
@@ -174,7 +229,7 @@ def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = 
     converged = False
     it = 0
     for it in range(1, max_iter + 1):
-        phi = _member_potential(members, upos, umass, usoft, G, method, theta)
+        phi = _member_potential(members, upos, umass, usoft, G, method, theta, direct_max)
         dv = uvel - v_ref
         e = 0.5 * np.einsum("ij,ij->i", dv, dv) + phi  # per unit mass
         new = e < 0.0

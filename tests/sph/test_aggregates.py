@@ -1,0 +1,172 @@
+"""Gravitationally bound aggregates (sph.aggregates) and the run outcome (sph.outcome)."""
+import math
+
+import numpy as np
+import pytest
+
+from sph.aggregates import find_bound_aggregate, largest_remnant
+from sph.arrangements import sphere
+from sph.fragments import find_fragments
+from sph.lithostatic import G_CGS as G
+from sph.outcome import OUTCOME_KEYS, analyse, analyse_full
+
+R_BODY = 1e6  # 10 km
+
+
+def _body(n=1500, radius=R_BODY):
+    a = sphere(radius, n, 2.7, kind="hcp")
+    return a, np.full(a.n, 1.2 * a.spacing)
+
+
+def _shell_points(rng, n, rmin, rmax):
+    r = rng.uniform(rmin, rmax, n)
+    u = rng.standard_normal((n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    return r, u
+
+
+def test_cloud_on_bound_orbits_is_bound_and_unbound_cloud_is_not():
+    rng = np.random.default_rng(1)
+    a, h = _body()
+    M = a.mass
+    nc = 150
+    r, u = _shell_points(rng, nc, 2 * R_BODY, 5 * R_BODY)
+    t = np.cross(u, rng.standard_normal((nc, 3)))
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    xb, vb = r[:, None] * u, np.sqrt(G * M / r)[:, None] * t  # circular orbits: E = -GM/(2r) < 0
+    r2, u2 = _shell_points(rng, nc, 2 * R_BODY, 5 * R_BODY)
+    xu, vu = r2[:, None] * u2, 1.3 * np.sqrt(2 * G * M / r2)[:, None] * u2  # 1.3 v_esc outward
+    mc = np.full(nc, 1e-6 * M / nc)
+    x = np.vstack([a.positions, xb, xu])
+    v = np.vstack([np.zeros((a.n, 3)), vb, vu])
+    m = np.concatenate([a.masses, mc, mc])
+    D = np.concatenate([np.zeros(a.n), np.ones(2 * nc)])  # the clouds are strengthless debris
+    hh = np.concatenate([h, np.full(2 * nc, h[0])])
+    fr = find_fragments(x, v, m, D, hh)
+    agg = find_bound_aggregate(x, v, m, hh, fr)
+    expect = np.zeros(m.size, bool)
+    expect[: a.n + nc] = True
+    assert np.array_equal(agg.members, expect)
+    assert agg.mass == pytest.approx(M + mc.sum(), rel=1e-13)
+    assert agg.converged and 1 <= agg.n_iterations <= 10 and agg.seed == "fragment"
+    assert agg.n_fragments == 1 and agg.largest_fragment == 0
+    assert agg.largest_fragment_mass == pytest.approx(M, rel=1e-13)
+
+
+@pytest.mark.parametrize("factor, bound", [(0.97, True), (1.03, False)])
+def test_escape_speed_is_the_binding_threshold(factor, bound):
+    a, h = _body(1000)
+    M = a.mass
+    r = 3.0 * R_BODY
+    x = np.vstack([a.positions, [[r, 0.0, 0.0]]])
+    v = np.zeros_like(x)
+    v[-1] = [0.0, factor * math.sqrt(2 * G * M / r), 0.0]
+    m = np.concatenate([a.masses, [1e-12 * M]])
+    hh = np.concatenate([h, [h[0]]])
+    D = np.concatenate([np.zeros(a.n), [1.0]])
+    agg = find_bound_aggregate(x, v, m, hh, damage=D, method="direct")
+    assert bool(agg.members[-1]) is bound
+    assert agg.n_particles == a.n + int(bound)
+
+
+def test_touching_fragments_form_one_aggregate_of_several_fragments():
+    rng = np.random.default_rng(3)
+    a, h = _body(3000)
+    x, m = a.positions, a.masses
+    dz = math.sqrt(2 / 3) * a.nearest_neighbour  # spacing of the close-packed layers along z
+    # two damaged layers cut the sphere into three touching intact fragments
+    cracks = (np.abs(x[:, 2] - 2.5 * dz) < 0.25 * dz) | (np.abs(x[:, 2] + 2.5 * dz) < 0.25 * dz)
+    D = np.where(cracks, 1.0, 0.0)
+    fr = find_fragments(x, np.zeros_like(x), m, D, h)
+    assert fr.sizes["fragment"] == 3
+    # each fragment drifts as a rigid body at 0.2 v_esc: still bound together
+    v_esc = math.sqrt(2 * G * a.mass / R_BODY)
+    kick = rng.standard_normal((3, 3))
+    kick *= 0.2 * v_esc / np.linalg.norm(kick, axis=1)[:, None]
+    pf = fr.particle_fragment.values
+    v = np.where(pf[:, None] >= 0, kick[np.maximum(pf, 0)], 0.0)
+    fr = find_fragments(x, v, m, D, h)
+    agg = find_bound_aggregate(x, v, m, h, fr)
+    assert agg.members.all() and agg.mass == pytest.approx(a.mass, rel=1e-13)
+    assert agg.n_fragments == 3 and agg.largest_fragment == 0
+    assert agg.largest_fragment_mass == pytest.approx(fr.mass.values[0], rel=1e-13)
+    assert agg.largest_fragment_mass < 0.6 * agg.mass
+    assert agg.n_connected_groups == 1 and agg.connected_mass_fraction == 1.0
+    lr = largest_remnant(fr, agg, np.zeros(3))
+    assert lr["kind"] == "aggregate" and lr["mass"] == pytest.approx(a.mass, rel=1e-13)
+    p_tot = (m[:, None] * v).sum(0) / m.sum()
+    assert lr["speed"] == pytest.approx(np.linalg.norm(p_tot), rel=1e-10)
+
+
+def test_potential_minimum_seed_without_fragments():
+    a, h = _body(800)
+    v_esc = math.sqrt(2 * G * a.mass / R_BODY)
+    fast = np.array([[3 * R_BODY, 0, 0], [0, -4 * R_BODY, 0], [0, 0, 5 * R_BODY]])
+    x = np.vstack([a.positions, fast])
+    v = np.zeros_like(x)
+    v[a.n:] = 3 * v_esc * fast / np.linalg.norm(fast, axis=1)[:, None]
+    m = np.concatenate([a.masses, np.full(3, a.masses[0])])
+    hh = np.concatenate([h, np.full(3, h[0])])
+    agg = find_bound_aggregate(x, v, m, hh, damage=np.ones(m.size))  # everything shattered
+    assert agg.seed == "potential_minimum" and agg.n_fragments == 0 and agg.largest_fragment == -1
+    assert agg.n_particles == a.n and agg.mass == pytest.approx(a.mass, rel=1e-13) and agg.converged
+
+
+def _strength_regime_state():
+    """Two 3 cm-scale fragments separating at 50 cm/s (escape speeds ~1e-3 cm/s)."""
+    a = sphere(2.0, 900, 2.7, kind="hcp")
+    b = sphere(1.0, 150, 2.7, kind="hcp")
+    x = np.vstack([a.positions, b.positions + [6.0, 0, 0]])
+    v = np.zeros_like(x)
+    v[: a.n] = [-5.0, 0, 0]
+    v[a.n:] = [45.0, 0, 0]
+    m = np.concatenate([a.masses, b.masses])
+    h = np.concatenate([np.full(a.n, 1.2 * a.spacing), np.full(b.n, 1.2 * b.spacing)])
+    return a, b, {"x": x, "v": v, "m": m, "h": h, "damage": np.zeros(m.size)}
+
+
+def test_outcome_fields_strength_regime():
+    a, b, st = _strength_regime_state()
+    out = analyse(st, a.mass + b.mass, np.zeros(3))
+    assert tuple(out) == OUTCOME_KEYS
+    assert out["largest_intact_fragment_mass"] == pytest.approx(a.mass, rel=1e-13)
+    assert out["largest_remnant_mass"] == pytest.approx(a.mass, rel=1e-13)
+    assert out["largest_remnant_speed"] == pytest.approx(5.0, rel=1e-12)
+    # relative to a moving target frame
+    out2 = analyse(st, a.mass + b.mass, np.array([1.0, 0, 0]))
+    assert out2["largest_remnant_speed"] == pytest.approx(6.0, rel=1e-12)
+    full = analyse_full(st, a.mass + b.mass, np.zeros(3), gravity=False)
+    assert full["aggregate"] is None and full["remnant"]["kind"] == "fragment"
+
+
+def test_outcome_from_particles_and_hydro_state():
+    from sph.particles import Particles
+
+    a, b, st = _strength_regime_state()
+    n = st["m"].size
+    p = Particles.from_arrays(st["x"], st["v"], st["m"], np.full(n, 2.7), np.zeros(n), st["h"], solid=True)
+    out = analyse(p, a.mass + b.mass, np.zeros(3))
+    assert out["largest_intact_fragment_mass"] == pytest.approx(a.mass, rel=1e-13)
+    hyd = Particles.from_arrays(st["x"], st["v"], st["m"], np.full(n, 2.7), np.zeros(n), st["h"], solid=False)
+    out = analyse(hyd, a.mass + b.mass, np.zeros(3))  # no strength model: nothing is intact
+    assert out["largest_intact_fragment_mass"] == 0.0 and out["largest_remnant_mass"] > 0
+    with pytest.raises(ValueError, match="target_mass"):
+        analyse(p, -1.0, np.zeros(3))
+    with pytest.raises(ValueError, match="target_com_velocity"):
+        analyse(p, 1.0, [0.0, 1.0])
+
+
+def test_softened_potential_kernel():
+    from sph.aggregates import potential_direct, spline_potential
+
+    eps = 2.0
+    # continuous at q = 1 and at the support radius, Newtonian beyond, finite at r = 0 (-1.4/e)
+    for r0 in (1.0, 2.0):
+        assert spline_potential(r0 * (1 - 1e-12), eps) == pytest.approx(spline_potential(r0 * (1 + 1e-12), eps), rel=1e-9)
+    assert spline_potential(3.0, eps) == -1.0 / 3.0 and spline_potential(0.0, eps) == pytest.approx(-1.4, rel=1e-15)
+    # potential at the centre of a uniform sphere: -3/2 G M / R (lattice error ~ (dx/R)^2)
+    a = sphere(1.0, 4000, 1.0, kind="hcp")
+    xt = np.zeros((1, 3))
+    phi = potential_direct(xt, np.zeros(1), np.array([-1]), a.positions, a.masses, np.zeros(a.n),
+                           np.arange(a.n), 1.0)
+    assert phi[0] / (-1.5 * a.mass) == pytest.approx(1.0, abs=(a.spacing / 1.0) ** 2)
