@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from .fitting import PARAMS, LawFit, fit_threshold_law
-from .parabola import ThresholdFit, fit_threshold
+from .fitting import PARAMS, fit_threshold_law
+from .parabola import fit_threshold
 from .remnant import fit_ejection_speed, fit_slope, fit_slope_groups
 from .results import GROUP, group_indices, validate
 from .shoemaker import shoemaker_weights

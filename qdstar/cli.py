@@ -126,8 +126,6 @@ def _cmd_table(args) -> int:
 
 
 def _cmd_threshold(args) -> int:
-    import numpy as np
-
     from .laws import published_law
     from .units import parse_quantity
 

@@ -7,14 +7,13 @@ import math
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
 
 from qdstar.laws import published_law
-from qdstar.results import read_results, results_dataset, write_results
+from qdstar.results import results_dataset, write_results
 from qdstar.synthetic import synthetic_campaign
 from qdstar.tables import data_path
 

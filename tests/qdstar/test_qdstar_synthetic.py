@@ -1,6 +1,5 @@
 """Synthetic campaigns: the angle normalisation, exact recovery without noise, recovery with noise."""
 import json
-import math
 
 import numpy as np
 import pytest
