@@ -55,7 +55,7 @@ def _attrs(units, long_name):
 
 def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float | None = 0.05,
                  bootstrap: int = 0, seed: int = 0, error_scale: str | None = None,
-                 check: bool = True) -> CampaignFit:
+                 check: bool = True, drop_flagged: bool = False) -> CampaignFit:
     """Analyse a results Dataset (see module docstring).
 
     method : Shoemaker rule ("paper", "normalised", "extend").
@@ -65,6 +65,10 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
     bootstrap, seed, error_scale : passed to :func:`qdstar.fitting.fit_threshold_law`.
     check : run :func:`qdstar.results.validate` first and raise ValueError (one line, all problems
         joined by "; ") if it reports anything.
+    drop_flagged : leave parabola fits with a flag (not bracketed, root out of range, linear
+        fallback) out of the Shoemaker means; by default they are kept, as the paper's driver would,
+        and reported as warnings.  Radii whose set of usable angles differs from the most common set
+        of their (material, velocity) are reported (their mean uses fewer angles).
     """
     if check:
         problems = validate(results)
@@ -99,7 +103,8 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
         radii = sorted({float(k[2]) for k, _ in rows if (k[0], float(k[1])) == mv})
         for R in radii:
             sel = [(float(k[3]), fit) for k, fit in rows
-                   if (k[0], float(k[1])) == mv and float(k[2]) == R and np.isfinite(fit.q_dstar)]
+                   if (k[0], float(k[1])) == mv and float(k[2]) == R and np.isfinite(fit.q_dstar)
+                   and (fit.ok or not drop_flagged)]
             sel.sort()
             if not sel:
                 out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s R={R:g} cm: no finite Q_D*, radius skipped")
@@ -113,6 +118,13 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
             sbar = float(math.sqrt(np.sum(w**2 * sq**2)))
             lbar = float(w @ lif)
             means.append((mv, R, qbar, sbar, lbar, len(sel), ",".join(f"{a:g}" for a in ang)))
+        sets = [m[6] for m in means if m[0] == mv]
+        if sets:
+            common = max(set(sets), key=sets.count)
+            for m in means:
+                if m[0] == mv and m[6] != common:
+                    out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s R={m[1]:g} cm: Shoemaker mean over angles "
+                                        f"{m[6]} deg instead of {common} deg")
 
     # --- per (material, velocity): Eq. 6, s, ejection ---------------------------------------
     runs_mv = {}

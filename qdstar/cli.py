@@ -46,6 +46,8 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     f.add_argument("--error-scale", default=None,
                    help="Eq. 6 error scale: max (default with propagated errors), chi2, absolute")
+    f.add_argument("--drop-flagged", action="store_true",
+                   help="leave flagged parabola fits (not bracketed, root out of range) out of the means")
     f.add_argument("--json", action="store_true", help="print the fitted laws as JSON instead of tables")
 
     t = sub.add_parser("threshold", help="Qbar_D* of a published law at given radii")
@@ -202,7 +204,7 @@ def _cmd_fit(args) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         cf = fit_campaign(ds, method=args.method, f_sigma=f_sigma, bootstrap=args.bootstrap, seed=args.seed,
-                          error_scale=args.error_scale, check=False)
+                          error_scale=args.error_scale, check=False, drop_flagged=args.drop_flagged)
     for m in cf.messages:
         print(f"qdstar: warning: {m}", file=sys.stderr)
     if ds.attrs.get("synthetic") == "yes":

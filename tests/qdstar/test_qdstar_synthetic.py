@@ -58,3 +58,17 @@ def test_bad_arguments():
         synthetic_dataset([law])
     with pytest.raises(ValueError, match="noise=1.5"):
         synthetic_dataset([published_law("ice", "3km/s")], noise=1.5)
+
+
+def test_flagged_groups_reported_and_droppable():
+    law = published_law("basalt", "3km/s")
+    # aim every run too low in Q: f_design all above 0.5, so no group brackets f = 0.5
+    ds = synthetic_dataset([law], noise=0.0, seed=0, f_design=(0.9, 0.8, 0.7), radii=PAPER_RADII[:5])
+    cf = fit_campaign(ds)
+    assert all("not_bracketed" in f.status for _, f in cf.thresholds)
+    assert len([m for m in cf.messages if "do not bracket" in m]) == len(cf.thresholds)
+    # the straight-line law is extrapolated exactly, so Q_D* is still right
+    q = per_angle_threshold(law, PAPER_RADII[:5], PAPER_ANGLES)
+    np.testing.assert_allclose(sorted(f.q_dstar for _, f in cf.thresholds), np.sort(q.ravel()), rtol=1e-9)
+    cf2 = fit_campaign(ds, drop_flagged=True)
+    assert cf2.dataset.sizes["mean"] == 0 and not cf2.laws
