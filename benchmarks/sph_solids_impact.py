@@ -1,0 +1,143 @@
+"""Throughput of a 3-D basalt impact with strength and fracture, and the share of each module.
+
+    python -m benchmarks.sph_solids_impact [--sizes 10000 40000 100000] [--steps 10] [--threads 2]
+                                           [--peer-end 20] [--no-peer]
+
+(1) For each target size N_t: a basalt target (R = 50 km) hit by a basalt impactor of 10 km
+radius at 5 km/s, 45 deg (the OpenSPH default scene; impactor particles scaled as 107 * N_t /
+10,648), with Tillotson EOS, Strength (Hooke + Jaumann + von Mises), Fracture (explicit flaws)
+and the overburden.  The scene is advanced to contact, then ``--steps`` steps are timed:
+particle-steps/s = N_total * steps / wall, and the wall time of each solids module (its own
+counters) against the rest of the step (EOS, neighbour list, pair loop, integrator: "core").
+(2) The peer scene itself (10,648 target + 107 impactor particles) is run to ``--peer-end`` s of
+simulated time (20 s) from the touching configuration: number of steps and particle-steps/s, to
+compare with OpenSPH (2.9e5 particle-steps/s on 2 threads, 38,672 steps for 20 s).
+
+Writes benchmarks/output/sph_solids_impact.json and a section of benchmarks/results/sph_solids.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numba
+import numpy as np
+
+from qdstar.tables import material
+from sph.eos import tillotson
+from sph.integrate import Integrator
+from sph.scenarios import build_impact
+from sph.solids import SolidMaterial, solid_modules
+
+from .sph_solids_common import OUTPUT, update_section, write_atomic
+
+PEER = dict(n_target=10648, n_impactor=107, R_t=50e5, R_p=10e5, v=5e5, angle=45.0,
+            rate_2threads=2.9e5, rate_1thread=1.55e5, steps_20s=38672)
+
+
+def _scene(n_target, n_impactor, contact="touching"):
+    M = material("basalt")
+    m_p = 4.0 / 3.0 * math.pi * PEER["R_p"] ** 3 * M.rho0
+    sc = build_impact(PEER["R_t"], PEER["v"], PEER["angle"], impactor_mass=m_p, target_material="basalt",
+                      n_target=n_target, n_impactor=n_impactor, contact=contact, seed=1)
+    p = sc.to_particles()
+    sm = [SolidMaterial.from_table(n) for n in sc.materials]
+    mods = solid_modules(sm, lithostatic=sc.lithostatic_modules())
+    integ = Integrator(p, [tillotson(n) for n in sc.materials], mods)
+    return sc, p, mods, integ
+
+
+def _module_seconds(mods):
+    return {type(m).__name__: sum(m.seconds.values()) for m in mods}
+
+
+def throughput(n_target, steps):
+    n_imp = max(1, round(PEER["n_impactor"] * n_target / PEER["n_target"]))
+    sc, p, mods, integ = _scene(n_target, n_imp)
+    t = 0.0
+    for _ in range(2):  # warm-up (compilation) and first neighbour build
+        t += integ.step(t)
+    for m in mods:
+        m.seconds.clear()
+    w0 = time.perf_counter()
+    dts = []
+    for _ in range(steps):
+        dt = integ.step(t)
+        t += dt
+        dts.append(dt)
+    wall = time.perf_counter() - w0
+    ms = _module_seconds(mods)
+    shares = {k: v / wall for k, v in ms.items()}
+    shares["core (EOS, neighbours, pair loop, integrator)"] = 1.0 - sum(shares.values())
+    return dict(n_target=sc.n_target, n_impactor=sc.n_impactor, n=p.n, steps=steps, wall=wall,
+                particle_steps_per_s=p.n * steps / wall, mean_dt=float(np.mean(dts)),
+                dt_limit=min(integ.dt_parts, key=integ.dt_parts.get), shares=shares,
+                damage_mean=float(p.damage.mean()))
+
+
+def peer_run(t_end):
+    sc, p, mods, integ = _scene(PEER["n_target"], PEER["n_impactor"])
+    t, n = 0.0, 0
+    limits = {}
+    w0 = time.perf_counter()
+    while t < t_end:
+        t += integ.step(t, t_end)
+        n += 1
+        k = min(integ.dt_parts, key=integ.dt_parts.get)
+        limits[k] = limits.get(k, 0) + 1
+    wall = time.perf_counter() - w0
+    return dict(n=p.n, n_target=sc.n_target, n_impactor=sc.n_impactor, t_end=t_end, steps=n, wall=wall,
+                particle_steps_per_s=p.n * n / wall, step_limits=limits,
+                damage_mean_target=float(p.damage[p.body == 0].mean()),
+                damage_full_fraction=float(np.mean(p.damage[p.body == 0] > 0.99)))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10000, 40000, 100000])
+    ap.add_argument("--steps", type=int, default=10)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--peer-end", type=float, default=20.0)
+    ap.add_argument("--no-peer", action="store_true")
+    a = ap.parse_args(argv)
+    if a.steps < 1 or a.threads < 1 or any(s < 100 for s in a.sizes) or not a.peer_end > 0:
+        print("error: --steps/--threads must be >= 1, --sizes >= 100, --peer-end > 0", file=sys.stderr)
+        return 2
+    numba.set_num_threads(min(a.threads, numba.config.NUMBA_NUM_THREADS))
+    out = dict(threads=numba.get_num_threads(), throughput=[], peer=None)
+    for n in a.sizes:
+        r = throughput(n, a.steps)
+        print(json.dumps(r), flush=True)
+        out["throughput"].append(r)
+    if not a.no_peer:
+        out["peer"] = peer_run(a.peer_end)
+        print(json.dumps(out["peer"]), flush=True)
+    OUTPUT.mkdir(parents=True, exist_ok=True)
+    write_atomic(OUTPUT / "sph_solids_impact.json", json.dumps(out, indent=1))
+    lines = [f"## 3-D basalt impact with strength + fracture + overburden ({out['threads']} threads)", "",
+             "Scene: basalt R_t = 50 km, impactor R_p = 10 km, 5 km/s, 45 deg, touching at t = 0; "
+             f"{a.steps} timed steps after 2 warm-up steps (`python -m benchmarks.sph_solids_impact`).", "",
+             "| N target | N total | particle-steps/s | mean dt (s) | dt limit | "
+             "Fracture | Strength | core |", "|---|---|---|---|---|---|---|---|"]
+    for r in out["throughput"]:
+        s = r["shares"]
+        lines.append(f"| {r['n_target']} | {r['n']} | {r['particle_steps_per_s']:.3g} | {r['mean_dt']:.3g} | "
+                     f"{r['dt_limit']} | {s.get('Fracture', 0):.1%} | {s.get('Strength', 0):.1%} | "
+                     f"{s['core (EOS, neighbours, pair loop, integrator)']:.1%} |")
+    if out["peer"]:
+        pr = out["peer"]
+        lines += ["", f"Peer scene ({pr['n_target']} + {pr['n_impactor']} particles) to t = {pr['t_end']:g} s: "
+                  f"{pr['steps']} steps in {pr['wall']:.0f} s wall, {pr['particle_steps_per_s']:.3g} particle-steps/s; "
+                  f"step limited by {pr['step_limits']}; mean target damage {pr['damage_mean_target']:.2f}.",
+                  f"OpenSPH (issue figures, not re-measured here): {PEER['rate_2threads']:.3g} particle-steps/s on "
+                  f"2 threads, {PEER['steps_20s']} steps for 20 s; ratio ours/theirs per step: "
+                  f"{pr['particle_steps_per_s'] / PEER['rate_2threads']:.2f}; steps: {PEER['steps_20s'] / pr['steps']:.0f}x fewer."]
+    update_section("impact", "\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,146 @@
+"""Oscillating plate (Gray et al. 2001): our solver against PySPH 1.0b2 at the same resolution.
+
+    python -m benchmarks.sph_solids_plate [--ny 11] [--periods 2] [--threads 1]
+                                          [--pysph /tmp/pysph-venv/bin/python] [--no-pysph]
+
+Ours: ``sph.testproblems.solid_problems.oscillating_plate(ny)`` (dx = H/(ny-1); ny = 11 is
+Gray's and PySPH's dx = 0.2 cm: 126 x 11 = 1386 particles, the L/4 root clamped), artificial
+stress 0.3, alpha = beta = 1 (as PySPH's example), linear-consistency corrected gradv, Courant
+0.3, run for ``--periods`` thin-plate periods.  Theirs: PySPH's own example
+``pysph/examples/solid_mech/oscillating_plate.py`` (same L, H, rho, E, nu, V_f, dx; its plate
+has the same 1386 particles plus 3 layers of wall particles around the root; fixed dt = 1e-5 s)
+run with ``--tf`` = the same end time, in a separate virtualenv, single-threaded.  For both, the
+period is measured from the zero crossings of the tip's y (mid-row particle at x = L).
+Writes benchmarks/output/sph_solids_plate.json and a section of benchmarks/results/sph_solids.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from sph.integrate import Integrator
+from sph.solids import solid_modules
+from sph.testproblems.solid_problems import crossing_period, oscillating_plate, plate_thin_period
+
+from .sph_solids_common import OUTPUT, update_section, write_atomic
+
+_PYSPH_TIP = r"""
+import json, sys, glob, os
+import numpy as np
+from pysph.solver.utils import iter_output, get_files
+files = get_files(sys.argv[1])
+t, y, n = [], [], None
+for sd, arr in iter_output(files, 'plate'):
+    t.append(float(sd['t']))
+    y.append(float(arr.y[int(arr.amplitude_idx[0])]))
+    n = arr.get_number_of_particles()
+nw = None
+for sd, arr in iter_output(files[:1], 'wall'):
+    nw = arr.get_number_of_particles()
+print(json.dumps(dict(t=t, y=y, n_plate=n, n_wall=nw)))
+"""
+
+
+def ours(ny, periods, courant=0.3, correction=True):
+    p, eos, sm, info = oscillating_plate(ny=ny)
+    mods = solid_modules(sm, fracture=False, plastic=False, artificial_stress=0.3)
+    integ = Integrator(p, eos, mods, artificial_stress=True, dp=info["dp"], correction=correction,
+                       alpha=1.0, beta=1.0, courant=courant)
+    T = info["period"]
+    t_end = periods * T
+    energy = lambda: 0.5 * np.sum(p.m * np.sum(p.v ** 2, axis=1)) + np.sum(p.m * p.u)
+    e0 = energy()
+    ts, ys, es = [0.0], [p.x[info["tip"], 1]], [e0]
+    t, n = 0.0, 0
+    w0 = time.perf_counter()
+    while t < t_end:
+        t += integ.step(t, t_end)
+        n += 1
+        if n % 10 == 0:
+            ts.append(t); ys.append(p.x[info["tip"], 1]); es.append(energy())
+    wall = time.perf_counter() - w0
+    Tm, zc = crossing_period(ts, ys)
+    return dict(code="ours", n=p.n, n_clamped=int(p.fixed.sum()), ny=ny, steps=n, wall=wall,
+                period=Tm, period_error=Tm / T - 1, energy_drift=(max(es) - min(es)) / e0,
+                crossings=zc.tolist(), courant=courant, correction=correction, threads=numba.get_num_threads())
+
+
+def theirs(python, periods):
+    T = plate_thin_period()
+    probe = subprocess.run([python, "-c", "import pysph, os; print(pysph.__version__, os.path.dirname(pysph.__file__))"],
+                           capture_output=True, text=True)
+    if probe.returncode != 0:
+        return dict(code="pysph", error=f"PySPH not importable with {python}: {probe.stderr.strip().splitlines()[-1:]}")
+    version, root = probe.stdout.split()
+    example = Path(root) / "examples" / "solid_mech" / "oscillating_plate.py"
+    with tempfile.TemporaryDirectory() as d:
+        cmd = [python, str(example), "--tf", f"{periods * T:.6f}", "--pfreq", "100", "-d", d]
+        env = dict(os.environ, OMP_NUM_THREADS="1")
+        w0 = time.perf_counter()
+        r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=d)
+        wall = time.perf_counter() - w0
+        if r.returncode != 0:
+            return dict(code="pysph", version=version, error=r.stderr.strip()[-2000:], cmd=" ".join(cmd))
+        tip = subprocess.run([python, "-c", _PYSPH_TIP, d], capture_output=True, text=True, cwd=d)
+        if tip.returncode != 0:
+            return dict(code="pysph", version=version, wall=wall, error=tip.stderr.strip()[-2000:])
+        data = json.loads(tip.stdout.strip().splitlines()[-1])
+    y = np.array(data["y"])
+    Tm, zc = crossing_period(data["t"], y - y[0])
+    return dict(code="pysph", version=version, n=data["n_plate"] + (data["n_wall"] or 0),
+                n_plate=data["n_plate"], n_wall=data["n_wall"], steps=int(round(periods * T / 1e-5)),
+                wall=wall, period=Tm, period_error=Tm / T - 1, crossings=zc.tolist(),
+                note="wall time includes PySPH's code generation/compilation on the first run")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ny", type=int, default=11)
+    ap.add_argument("--periods", type=float, default=2.0)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--courant", type=float, default=0.3)
+    ap.add_argument("--pysph", default="/tmp/pysph-venv/bin/python")
+    ap.add_argument("--no-pysph", action="store_true")
+    a = ap.parse_args(argv)
+    if a.ny < 3 or not a.periods > 0 or a.threads < 1:
+        print("error: need --ny >= 3, --periods > 0, --threads >= 1", file=sys.stderr)
+        return 2
+    numba.set_num_threads(min(a.threads, numba.config.NUMBA_NUM_THREADS))
+    res = [ours(a.ny, a.periods, a.courant)]
+    print(json.dumps(res[-1]), flush=True)
+    if not a.no_pysph:
+        res.append(theirs(a.pysph, a.periods))
+        print(json.dumps(res[-1]), flush=True)
+    OUTPUT.mkdir(parents=True, exist_ok=True)
+    write_atomic(OUTPUT / "sph_solids_plate.json", json.dumps(res, indent=1))
+    T = plate_thin_period()
+    lines = [f"## Oscillating plate, {a.periods:g} periods (thin-plate T = {T:.4f} s)", "",
+             "`python -m benchmarks.sph_solids_plate` - PySPH's own example vs ours at dx = 0.2 cm.", "",
+             "| code | particles | steps | wall (s) | period (s) | period error | energy drift |",
+             "|---|---|---|---|---|---|---|"]
+    for r in res:
+        if "error" in r:
+            lines.append(f"| {r['code']} | - | - | - | - | failed: {r['error'][:200]!r} | - |")
+            continue
+        npart = f"{r['n']} ({r.get('n_clamped', r.get('n_wall'))} {'clamped' if r['code'] == 'ours' else 'wall'})"
+        lines.append(f"| {r['code']} {r.get('version', '')} | {npart} | {r['steps']} | {r['wall']:.1f} | "
+                     f"{r['period']:.4f} | {r['period_error']:+.2%} | "
+                     f"{r['energy_drift']:.2e} |" if 'energy_drift' in r else
+                     f"| {r['code']} {r.get('version', '')} | {npart} | {r['steps']} | {r['wall']:.1f} | "
+                     f"{r['period']:.4f} | {r['period_error']:+.2%} | - |")
+    update_section("plate", "\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
