@@ -154,9 +154,12 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
             out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: only {r.size} radii, Eq. 6 needs >= 4; not fitted")
         else:
             sig = sb if np.all(np.isfinite(sb) & (sb > 0)) else None
-            out.laws[mv] = fit_threshold_law(r, qb, rho=rho, sigma=sig, error_scale=error_scale,
-                                             bootstrap=bootstrap, seed=seed, material=mv[0], velocity=mv[1],
-                                             s=sl["s"] if np.isfinite(sl["s"]) else None)
+            try:
+                out.laws[mv] = fit_threshold_law(r, qb, rho=rho, sigma=sig, error_scale=error_scale,
+                                                 bootstrap=bootstrap, seed=seed, material=mv[0], velocity=mv[1],
+                                                 s=sl["s"] if np.isfinite(sl["s"]) else None)
+            except ValueError as exc:
+                out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: Eq. 6 not fitted ({exc})")
         out.ejection[mv] = fit_ejection_speed(results["target_radius"].values[idx], f_all[idx],
                                               results["largest_remnant_speed"].values[idx], mt[idx])
     out.dataset = _to_dataset(results, out, means, laws_keys, method, f_sigma)

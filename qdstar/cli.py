@@ -251,7 +251,7 @@ def main(argv=None) -> int:
         cmd = {"fit": _cmd_fit, "threshold": _cmd_threshold, "table": _cmd_table,
                "validate": _cmd_validate}[args.command]
         return cmd(args)
-    except (_CLIError, ValueError, FileNotFoundError, OSError, KeyError) as exc:
+    except (_CLIError, ValueError, FileNotFoundError, OSError, KeyError, RuntimeError) as exc:
         msg = str(exc).replace("\n", " ").strip() or type(exc).__name__
         print(f"qdstar: error: {msg}", file=sys.stderr)
         return 2

@@ -72,3 +72,17 @@ def test_flagged_groups_reported_and_droppable():
     np.testing.assert_allclose(sorted(f.q_dstar for _, f in cf.thresholds), np.sort(q.ravel()), rtol=1e-9)
     cf2 = fit_campaign(ds, drop_flagged=True)
     assert cf2.dataset.sizes["mean"] == 0 and not cf2.laws
+
+
+def test_failed_eq6_fit_is_a_message_not_fatal(monkeypatch):
+    import qdstar.campaign as qc
+
+    def boom(*a, **k):
+        raise ValueError("no start found")
+
+    monkeypatch.setattr(qc, "fit_threshold_law", boom)
+    ds = synthetic_dataset([published_law("basalt", "3km/s")], noise=0.0, seed=0)
+    cf = qc.fit_campaign(ds)
+    assert not cf.laws
+    assert any("Eq. 6 not fitted (no start found)" in m for m in cf.messages)
+    assert np.isnan(cf.dataset.Q0.values).all() and cf.dataset.sizes["mean"] == 8
