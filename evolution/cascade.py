@@ -108,6 +108,8 @@ class Cascade:
     tail_slope : if set (one population only), projectiles below the grid are included as a
         power-law tail dN/dD ~ D^-tail_slope continuing the smallest bin over ``tail_bins`` ghost
         bins (``outcomes.fold_tail``); None (default): a sharp cut-off at the smallest bin.
+    tail_bins : number of ghost bins; default: enough to reach 100 times below the smallest
+        projectile that disrupts the smallest bin (Q = Q_D*), at least 10.
     """
 
     grid: SizeGrid
@@ -119,7 +121,7 @@ class Cascade:
     eta: float = 0.5
     stochastic_from: object = None
     tail_slope: float | None = None
-    tail_bins: int = 30
+    tail_bins: int | None = None
     tensor: CollisionTensor = field(init=False, repr=False)
 
     def __post_init__(self):
@@ -145,9 +147,16 @@ class Cascade:
                 raise ValueError(f"tail_slope={self.tail_slope!r} needs exactly one population; have {P}")
             if not (np.isfinite(self.tail_slope) and self.tail_slope < 4.0):
                 raise ValueError(f"tail_slope={self.tail_slope!r} must be a finite slope < 4")
-            nt = int(self.tail_bins)
+            if self.tail_bins is None:
+                d0 = self.grid.d_min
+                q0 = float(np.asarray(self.populations[0].law.qdstar(0.5 * d0)))
+                d_dis = d0 * min(1.0, (2.0 * q0 / v[0, 0] ** 2) ** (1.0 / 3.0))
+                nt = max(10, int(np.ceil(np.log(100.0 * d0 / d_dis) / np.log(self.grid.ratio))))
+            else:
+                nt = int(self.tail_bins)
             if nt < 1:
                 raise ValueError(f"tail_bins={self.tail_bins!r} must be >= 1")
+            self.tail_bins = nt
             grid = SizeGrid(self.grid.d_min / self.grid.ratio**nt, self.grid.d_max, self.grid.ratio)
             n = grid.n
         D = grid.centres
