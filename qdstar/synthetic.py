@@ -163,8 +163,21 @@ def synthetic_dataset(laws, *, seed: int = 0, noise: float = 0.1, description: s
     for law in laws:
         recs += synthetic_campaign(law, seed=seed, noise=noise, rng=rng, **kw)
         meta.append({**law.to_dict(), "s": law.s if kw.get("s") is None else kw["s"]})
-    settings = {k: (v if not hasattr(v, "__dict__") else vars(v)) for k, v in kw.items()}
-    settings = json.loads(json.dumps(settings, default=lambda o: list(o) if hasattr(o, "__iter__") else str(o)))
+    import inspect
+    from dataclasses import asdict, is_dataclass
+
+    full = {name: p.default for name, p in inspect.signature(synthetic_campaign).parameters.items()
+            if p.default is not inspect.Parameter.empty and name not in ("rng", "seed", "noise")}
+    full.update(kw)
+
+    def _plain(v):
+        if is_dataclass(v):
+            return {"type": type(v).__name__, **asdict(v)}
+        if isinstance(v, (tuple, list, np.ndarray)):
+            return [float(x) for x in v]
+        return v
+
+    settings = {k: _plain(v) for k, v in full.items()}
     attrs = {
         "title": "SYNTHETIC impact campaign generated from known laws (not simulation results)",
         "synthetic": "yes",
