@@ -1,0 +1,7 @@
+"""Verification problems with exact solutions: Sod shock tube, Sedov-Taylor blast, Noh implosion."""
+from .sod import sod_exact, sod_particles, sod_l1
+from .sedov import sedov_xi0, sedov_profile, sedov_particles, sedov_shock_radius
+from .noh import noh_particles, noh_exact_density
+
+__all__ = ["sod_exact", "sod_particles", "sod_l1", "sedov_xi0", "sedov_profile", "sedov_particles",
+           "sedov_shock_radius", "noh_particles", "noh_exact_density"]
