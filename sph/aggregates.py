@@ -23,7 +23,7 @@ Iteration (the "well-known iterative procedure" of Sect. 3.3)
     5-10, with very few particles lost after the first 2-3).
 Connectedness
     Finally friends-of-friends over the member particles with ``connect_length`` (default the
-    kernel support 2 max(h) over the members) gives ``n_connected_groups`` and ``connected_mass_fraction`` (mass in the largest connected
+    kernel support 2 median(h) over the members) gives ``n_connected_groups`` and ``connected_mass_fraction`` (mass in the largest connected
     group / aggregate mass).  With ``require_connected=True`` the aggregate is cut to that group.
     The default only reports it: a bound cloud that has not re-collapsed yet at the end of the
     impact phase is still the future rubble pile.
@@ -187,7 +187,7 @@ def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = 
     x, v (N, 3) cm, cm/s; m (N,) g; h (N,) cm.  ``fragments``: a Dataset of
     :func:`sph.fragments.find_fragments` for these particles, or None to compute it from
     ``damage`` (N,) (``fragment_kw`` go to find_fragments); with neither, every particle is a unit.
-    ``connect_length`` (cm) for the connectedness check defaults to 2 * max(h) over the members.
+    ``connect_length`` (cm) for the connectedness check defaults to 2 * median(h) over the members.
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     v = np.ascontiguousarray(v, dtype=np.float64)
@@ -246,7 +246,7 @@ def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = 
     pmask = members[unit]
     # ---- connectedness
     if connect_length is None:
-        connect_length = 2.0 * float(h[pmask].max())
+        connect_length = 2.0 * float(np.median(h[pmask]))  # median: a few expanded h must not blow up the pair count
     labels, ng = friends_of_friends(x, float(connect_length), pmask)
     if ng:
         cmass = np.bincount(labels[pmask], weights=m[pmask], minlength=ng)
