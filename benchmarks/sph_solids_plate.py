@@ -60,14 +60,15 @@ def ours(ny, periods, courant=0.3, correction=True):
     t_end = periods * T
     energy = lambda: 0.5 * np.sum(p.m * np.sum(p.v ** 2, axis=1)) + np.sum(p.m * p.u)
     e0 = energy()
-    ts, ys, es = [0.0], [p.x[info["tip"], 1]], [e0]
+    y0 = p.x[info["tip"], 1]
+    ts, ys, es = [0.0], [0.0], [e0]
     t, n = 0.0, 0
     w0 = time.perf_counter()
     while t < t_end:
         t += integ.step(t, t_end)
         n += 1
         if n % 10 == 0:
-            ts.append(t); ys.append(p.x[info["tip"], 1]); es.append(energy())
+            ts.append(t); ys.append(p.x[info["tip"], 1] - y0); es.append(energy())
     wall = time.perf_counter() - w0
     Tm, zc = crossing_period(ts, ys)
     return dict(code="ours", n=p.n, n_clamped=int(p.fixed.sum()), ny=ny, steps=n, wall=wall,

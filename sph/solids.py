@@ -169,8 +169,10 @@ class Fracture(_Timed):
         _check_particles(p, len(self.materials), "Fracture")
         if p.flaw_start.shape != (p.n + 1,):
             raise ValueError("Fracture: Particles.flaw_start must have N+1 entries (use p.set_flaws)")
+        fresh = "dcube" not in p.specs  # a restarted run keeps its checkpointed D^(1/3) bit for bit
         dc = p.add_array("dcube", (), "f8", "1", "cube root of the damage D^(1/3)", kind="state")
-        dc[:] = np.cbrt(np.clip(p.damage, 0.0, 1.0))
+        if fresh:
+            dc[:] = np.cbrt(np.clip(p.damage, 0.0, 1.0))
         p.add_array("ddcube", (), "f8", "s-1", "rate of D^(1/3)", kind="rate")
         p.add_array("strain", (), "f8", "1", "local tensile strain of the fracture criterion", kind="derived")
         self._pl = np.zeros(p.n if self.lithostatic else 0)

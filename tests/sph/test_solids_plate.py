@@ -1,6 +1,6 @@
 """Oscillating cantilever plate (Gray, Monaghan & Swift 2001): period within 5 % of the thin-plate
 value and total energy (kinetic + internal, which holds the elastic work) drifting < 2 % over
-two periods.  7 particle rows across the plate (532 particles), linear-consistency corrected
+two periods.  6 particle rows across the plate (378 particles), linear-consistency corrected
 velocity gradient, artificial stress eps = 0.3, Courant 0.45 - the cheapest configuration that
 passes; the benchmark benchmarks/sph_solids_plate.py runs the finer ones."""
 import numpy as np
@@ -15,7 +15,7 @@ from _solids_helpers import run, single_thread
 
 @pytest.mark.slow
 def test_oscillating_plate_period_and_energy():
-    p, eos, sm, info = oscillating_plate(ny=7)
+    p, eos, sm, info = oscillating_plate(ny=6)
     mods = solid_modules(sm, fracture=False, plastic=False, artificial_stress=0.3)
     integ = Integrator(p, eos, mods, artificial_stress=True, dp=info["dp"], correction=True,
                        alpha=1.0, beta=1.0, courant=0.45)
@@ -26,11 +26,12 @@ def test_oscillating_plate_period_and_energy():
         return 0.5 * np.sum(p.m * np.sum(p.v ** 2, axis=1)) + np.sum(p.m * p.u)
 
     e0 = energy()
-    ts, ys, es = [0.0], [p.x[info["tip"], 1]], [e0]
+    y0 = p.x[info["tip"], 1]  # tip displacement relative to its start (even ny: y0 = -dx/2)
+    ts, ys, es = [0.0], [0.0], [e0]
 
     def record(t):
         ts.append(t)
-        ys.append(p.x[info["tip"], 1])
+        ys.append(p.x[info["tip"], 1] - y0)
         es.append(energy())
 
     with single_thread():
