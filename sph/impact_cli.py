@@ -68,6 +68,19 @@ def _scene_args(p):
     p.add_argument("--seed", type=int, default=0, help="random seed (flaws, lattice)")
     p.add_argument("--synthetic", type=float, default=None, metavar="SCALE",
                    help="use the synthetic runner (Q_D* = SCALE x first guess) instead of SPH")
+    p.add_argument("--threads", type=int, default=None,
+                   help="numba threads (default: numba's default, all cores; 1 is faster on a busy machine)")
+
+
+def _set_threads(args):
+    if args.threads is None:
+        return
+    import numba
+
+    if not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(f"--threads={args.threads} is not allowed; need 1 <= threads <= "
+                         f"{numba.config.NUMBA_NUM_THREADS}")
+    numba.set_num_threads(args.threads)
 
 
 def _safe(fn):
@@ -117,6 +130,7 @@ def _impact(args) -> int:
     spec.validate()
     if args.snapshot_every < 0:
         raise ValueError(f"--snapshot-every={args.snapshot_every} must be >= 0")
+    _set_threads(args)
     runner = _runner(args)
     kw = {} if runner is not None else {"snapshots": args.snapshots, "snapshot_every": args.snapshot_every}
     rec = run_impact(spec, runner, **kw)
@@ -148,8 +162,12 @@ def _qdstar(args) -> int:
     QDStarSearch(base, **driver)  # validates before any work
     runner_cfg = {"kind": "sph"} if args.synthetic is None else {"kind": "synthetic", "scale": args.synthetic}
     _runner(args)
+    _set_threads(args)
+    import numba
+
+    threads = args.threads if args.threads is not None else numba.get_num_threads()
     camp = Campaign(name="qdstar", mode="qdstar", groups=[base], driver=driver, runner=runner_cfg,
-                    end_rule=base.end_rule)
+                    end_rule=base.end_rule, cluster={"threads_per_worker": threads})
     out = run_campaign(camp, args.output, runs_dir=args.runs_dir, executor="serial", progress=True,
                        log=lambda s: print(s, file=sys.stderr))
     res = out["qdstar"][0]
