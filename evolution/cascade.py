@@ -205,7 +205,10 @@ class Cascade:
 
         n_out : number of output times, evenly spaced from 0 to t_end (ignored if ``t_out`` given).
         rtol, atol : relative tolerance and absolute tolerance (bodies per bin) of the error control.
-        h0, h_max : first and largest step (s); default t_end * 1e-8 and t_end.
+        h0, h_max : first and largest step (s); default t_end * 1e-8 and t_end (10 Myr in the
+            stochastic mode: its operator splitting is first order in the step; with 50 Myr steps the
+            mean over seeds of N(50-100 km) fell 3-5 % below the deterministic run, with 10 Myr it
+            agreed within the sampling error -- benchmarks/results/evolution.md).
         seed : seed of the stochastic mode (required when ``stochastic_from`` is set).
         """
         from .io import to_dataset
@@ -230,7 +233,12 @@ class Cascade:
         if seed is not None and int(seed) < 0:
             raise ValueError(f"seed={seed!r} must be an integer >= 0")
         h0 = t_out[-1] * 1e-8 if h0 is None else parse_quantity(h0, "time", "h0")
-        h_max = t_out[-1] if h_max is None else parse_quantity(h_max, "time", "h_max")
+        if h_max is None:
+            h_max = min(t_out[-1], 3.15576e14) if stoch else t_out[-1]
+        else:
+            h_max = parse_quantity(h_max, "time", "h_max")
+        if not (h0 > 0 and h_max > 0):
+            raise ValueError(f"h0={h0!r} and h_max={h_max!r} must be positive times")
         y = self.initial_state() if y0 is None else np.asarray(y0, dtype=float).copy()
         lam = np.concatenate([p.removal for p in self.populations])
         src = np.concatenate([p.source for p in self.populations])

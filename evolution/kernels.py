@@ -158,7 +158,9 @@ def integrate(Ts, Ss, k0, k1, lam, mass, src, y0, t0, t_out, rtol, atol, h0, h_m
 
     Stochastic break-ups (``st_*`` non-empty): after every accepted step of length h, the number of
     collisions of each listed pair is drawn from a Poisson law of mean C N_t N_p h (seeded by
-    ``seed`` >= 0), limited so that no target bin goes negative, and their yields applied.
+    ``seed`` >= 0) and the yields applied pair by pair, each pair limited to the bodies its target
+    and projectile bins still hold (half of them when both are the same bin), so no bin goes
+    negative (operator splitting: first order in h; limit h with ``h_max``).
 
     Returns (n_accepted, n_rejected, max over steps of |change of the mass invariant| divided by
     the sum of the absolute values of its terms (bins, sink, removed, supplied), status): status 0 ok, 1 too many steps, 2 step size underflow.
@@ -246,25 +248,21 @@ def integrate(Ts, Ss, k0, k1, lam, mass, src, y0, t0, t_out, rtol, atol, h0, h_m
                     for i in range(nst):
                         lamd = st_coeff[i] * y[st_target[i]] * y[st_projectile[i]] * hs
                         draws[i] = np.random.poisson(lamd) if lamd > 0.0 else 0.0
+                    # apply the events pair by pair, never taking more bodies than a bin holds
                     for i in range(nst):
                         if draws[i] == 0.0:
                             continue
                         tgt = st_target[i]
-                        tot = 0.0
-                        for i2 in range(nst):
-                            if st_target[i2] == tgt:
-                                tot += draws[i2]
-                        scale = 1.0
-                        if tot > y[tgt] and tot > 0.0:
-                            scale = max(y[tgt], 0.0) / tot
-                        # apply all draws of this target at once, then clear them
-                        for i2 in range(nst):
-                            if st_target[i2] == tgt and draws[i2] > 0.0:
-                                nev = draws[i2] * scale
-                                for k in range(nb):
-                                    y[k] += nev * st_yield[i2, k]
-                                y[nb] += nev * st_sink[i2]
-                                draws[i2] = 0.0
+                        prj = st_projectile[i]
+                        avail = y[tgt] if tgt != prj else 0.5 * y[tgt]
+                        if y[prj] < avail:
+                            avail = y[prj]
+                        nev = min(draws[i], max(avail, 0.0))
+                        if nev > 0.0:
+                            for k in range(nb):
+                                y[k] += nev * st_yield[i, k]
+                            y[nb] += nev * st_sink[i]
+                        draws[i] = 0.0
                 m_after, m_scale2 = _invariant(y, mass, nb)
                 dm = abs(m_after - m_before) / max(m_scale, m_scale2, 1e-300)
                 if dm > max_dm:

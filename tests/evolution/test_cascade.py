@@ -67,14 +67,18 @@ def test_linear_removal_and_source_analytic():
 
 
 def test_stochastic_mode_seeded():
-    model = mainbelt_model(ratio=10**0.12, stochastic_from="200km")
+    model = mainbelt_model(ratio=10**0.12, stochastic_from="50km")
     assert model.tensor.st_target.size > 0
-    a = model.run("4.5Gyr", n_out=3, rtol=1e-3, seed=7, h_max="50Myr")
-    b = model.run("4.5Gyr", n_out=3, rtol=1e-3, seed=7, h_max="50Myr")
-    c = model.run("4.5Gyr", n_out=3, rtol=1e-3, seed=8, h_max="50Myr")
+    a = model.run("4.5Gyr", n_out=3, rtol=1e-3, seed=7)
+    b = model.run("4.5Gyr", n_out=3, rtol=1e-3, seed=7)
+    c = model.run("4.5Gyr", n_out=3, rtol=1e-3, seed=8)
     np.testing.assert_array_equal(a["N"].values, b["N"].values)
     assert not np.array_equal(a["N"].values, c["N"].values)
-    assert a.attrs["max_step_mass_error"] < 1e-10
+    for ds in (a, c):
+        assert ds.attrs["max_step_mass_error"] < 1e-10
+        assert ds["N"].values.min() > -1e-6                   # events never overdraw a bin
+        tot = ds["total_mass"].values
+        assert np.max(np.abs(tot / tot[0] - 1)) < 1e-10
     with pytest.raises(ValueError, match="seed"):
         model.run("1Gyr")
 
