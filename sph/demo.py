@@ -43,8 +43,8 @@ def _summary(qd, wall: float, synthetic: bool) -> str:
             f"| {float(g.target_radius) / 100:g} | {float(g.angle):g} | {float(g.qdstar):.3g} | "
             f"{float(g.qdstar_sigma):.2g} | {float(g.m_lif_star_fraction):.3g} | {int(g.n_runs)} | "
             f"{'yes' if int(g.converged) else 'no'} | {float(g.law_qbar_dstar):.3g} | {float(g.ratio_to_law):.3g} |")
-    lines += ["", "Table III's law is the Shoemaker mean over angles; at 45 deg the paper's Q_D*(alpha) lies",
-              "below the mean (Fig. 2), and 1000 particles are far below the paper's 42,000."]
+    lines += ["", "Table III's law is the Shoemaker mean over the paper's five angles; this is one angle, and",
+              "the target resolution is far below the paper's 42,000 particles: rough numbers."]
     return "\n".join(lines) + "\n"
 
 
