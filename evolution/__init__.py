@@ -22,3 +22,7 @@ __all__ = [
     "n_greater", "read_observed_mainbelt", "save_dataset", "load_fit_law", "PowerLawStrength", "remnant_fraction",
     "MAIN_BELT_P_I", "MAIN_BELT_V", "intrinsic_probability", "dohnanyi_slope", "obrien_greenberg_slope",
 ]
+
+from . import mainbelt  # noqa: E402  (the main-belt set-up; imports qdstar's published law)
+
+__all__.append("mainbelt")
