@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -190,11 +191,15 @@ class Integrator:
     h_mode : "evolve" (dh/dt = (h/dim) div v) or "density" (h = eta_h (m/rho)^(1/dim)).
     eta_h : factor of h_mode="density" (1.2 default); h_min, h_max : clip of h (cm).
     dt_max : upper bound of the step (s).
+    threads : numba threads for this integrator's kernels; None = 1 below ``serial_below``
+        particles (parallel regions cost more than they save there, badly so on a loaded machine),
+        else the caller's current numba.get_num_threads().
     """
 
     def __init__(self, p, materials, modules=(), *, solid=None, artificial_stress=False, dp=None,
                  correction=False, alpha=1.0, beta=2.0, courant=0.3, accel_courant=0.3, skin=0.1,
-                 h_mode="evolve", eta_h=1.2, h_min=0.0, h_max=math.inf, dt_max=math.inf):
+                 h_mode="evolve", eta_h=1.2, h_min=0.0, h_max=math.inf, dt_max=math.inf,
+                 threads=None, serial_below=20000):
         p.validate()
         self.p = p
         self.materials = list(materials)
@@ -231,6 +236,9 @@ class Integrator:
         self.courant, self.accel_courant = float(courant), float(accel_courant)
         self.h_mode, self.eta_h = h_mode, float(eta_h)
         self.h_min, self.h_max, self.dt_max = float(h_min), float(h_max), float(dt_max)
+        if threads is not None and not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
+            raise ValueError(f"threads={threads!r} is not allowed; use an integer in 1..{numba.config.NUMBA_NUM_THREADS}")
+        self.threads = threads if threads is not None else (1 if p.n < serial_below else None)
         self.nl = NeighbourList(p.n, p.dim, skin=skin)
         self.maxmu = np.zeros(p.n)
         self.fixed_idx = np.flatnonzero(p.fixed).astype(np.int64)
@@ -253,6 +261,8 @@ class Integrator:
                                 f"rate of {field}", kind="rate")
                 self.evolved.append((field, rate))
         self._y0 = {f: np.empty_like(getattr(p, f)) for f, _ in self.evolved}
+        # checked after every evaluation (names the first bad EOS output or rate, i.e. the origin)
+        self._checked_after_eval = ["P", "cs"] + [r for f, r in self.evolved if r != "v"]
         self.fresh = False        # rates are those of the current state
         self.n_evaluations = 0
         self.last_dt = 0.0
@@ -289,6 +299,7 @@ class Integrator:
         if self.fixed_idx.size:
             _zero_rows(p.dv, self.fixed_idx)
         self.n_evaluations += 1
+        self._check(self._checked_after_eval, t)
 
     def timestep(self) -> float:
         """dt (s) from the current rates (call after :meth:`evaluate`)."""
@@ -317,6 +328,17 @@ class Integrator:
 
     def step(self, t: float, t_end: float = math.inf) -> float:
         """Advance the particles by one step from time t (s); return the dt taken (s)."""
+        prev = numba.get_num_threads()
+        change = self.threads is not None and prev != self.threads
+        if change:
+            numba.set_num_threads(self.threads)
+        try:
+            return self._step(t, t_end)
+        finally:
+            if change:
+                numba.set_num_threads(prev)
+
+    def _step(self, t, t_end):
         p = self.p
         if not self.fresh:
             self.evaluate(t)
@@ -343,8 +365,11 @@ class Integrator:
 
     def check_finite(self, t: float) -> None:
         """Raise NonFiniteError for the first non-finite evolved value."""
+        self._check([f for f, _ in self.evolved], t)
+
+    def _check(self, names, t):
         p = self.p
-        for f, _ in self.evolved:
+        for f in names:
             a = getattr(p, f)
             flat = _flat(a)
             if not _all_finite(flat):

@@ -100,12 +100,33 @@ def sedov_particles(n_side: int, E: float = 1.0, rho0: float = 1.0, gamma: float
     return p, [ideal_gas(gamma)], dx
 
 
-def sedov_shock_radius(x, rho, rho0=1.0, nbins=None):
-    """Shock radius from a particle set: radially binned mean density, outermost radius where it
-    crosses (peak + rho0)/2 beyond the peak (the mid-point of the smoothed front).  cm."""
-    r = np.sqrt((np.asarray(x) ** 2).sum(axis=1))
-    rho = np.asarray(rho)
-    nbins = nbins or max(20, int(round(len(r) ** (1 / 3))))
+def sedov_shock_radius(x, v, m, t, rho0=1.0, gamma=5.0 / 3.0, method="mass"):
+    """Shock radius (cm) of an SPH Sedov blast centred on the origin.
+
+    method="mass" (default): the shock has swept up every particle it passed; a particle counts
+    as shocked when its radial velocity exceeds half the post-shock value v2 = 2/(gamma+1) Rdot,
+    with Rdot = (2/5) R/t evaluated at the radius being measured (fixed-point iteration), and
+    R = (3 M_shocked / (4 pi rho0))^(1/3).  The half-velocity threshold sits at the middle of the
+    SPH-smeared front, so the estimate does not depend on the smoothing width to first order.
+    method="density": outermost radius where the binned density crosses (peak + rho0)/2.
+    """
+    x = np.asarray(x, float)
+    r = np.sqrt((x ** 2).sum(axis=1))
+    if method == "mass":
+        vr = (np.asarray(v, float) * x).sum(axis=1) / np.maximum(r, 1e-300)
+        m = np.asarray(m, float)
+        R = r.max() / 2
+        for _ in range(50):
+            v2 = 2.0 / (gamma + 1.0) * 0.4 * R / t
+            R_new = (3.0 * m[vr > 0.5 * v2].sum() / (4.0 * math.pi * rho0)) ** (1.0 / 3.0)
+            if abs(R_new - R) < 1e-12 * R:
+                break
+            R = R_new
+        return float(R_new)
+    if method != "density":
+        raise ValueError(f"method={method!r} is not allowed; use 'mass' or 'density'")
+    rho = np.asarray(m, float)   # for method="density" the third argument is the density
+    nbins = max(20, int(round(len(r) ** (1 / 3))))
     edges = np.linspace(0.0, r.max(), nbins + 1)
     idx = np.clip(np.digitize(r, edges) - 1, 0, nbins - 1)
     cnt = np.bincount(idx, minlength=nbins)

@@ -1,0 +1,56 @@
+"""Shock tests with exact solutions: Sod (1-D), Noh planar (1-D), Sedov (3-D, small; the >= 32^3
+version with the 5 % bound is benchmarks/sph_core_verify.py), Sedov xi0 from the energy integral."""
+import numpy as np
+import pytest
+
+from sph.simulation import Simulation
+from sph.testproblems import (noh_exact_density, noh_particles, sedov_particles, sedov_shock_radius,
+                              sedov_xi0, sod_l1, sod_particles)
+
+
+def test_sedov_xi0_from_energy_integral():
+    # published values: 1.15167 (gamma 5/3), 1.03275 (gamma 1.4) (e.g. Kamm & Timmes 2007)
+    assert sedov_xi0(5 / 3) == pytest.approx(1.15167, abs=2e-5)
+    assert sedov_xi0(1.4) == pytest.approx(1.03275, abs=5e-5)
+
+
+def test_sod_l1_decreases_with_resolution():
+    l1 = []
+    for n in (100, 200, 400):
+        p, mats = sod_particles(n)
+        sim = Simulation(p, mats)
+        sim.run(0.2, progress=False)
+        l1.append(sod_l1(p.x[:, 0], p.rho, 0.2))
+        h = sim.history
+        assert abs(h[-1]["momentum"][0] - h[0]["momentum"][0]) < 1e-14
+        assert abs(h[-1]["total_energy"] / h[0]["total_energy"] - 1) < 5e-5
+    # measured 0.0379, 0.0291, 0.0196
+    assert l1[0] > l1[1] > l1[2]
+    assert l1[2] < 0.025 and l1[0] / l1[2] > 1.5
+
+
+def test_noh_planar_post_shock_density():
+    t = 0.6
+    p, mats, dx = noh_particles(200, "planar")
+    sim = Simulation(p, mats)
+    sim.run(t, progress=False)
+    r = np.abs(p.x[:, 0])
+    sel = (r > 0.05) & (r < 0.15)           # behind the shock (at 0.2), away from wall heating (< 0.05)
+    assert sel.sum() > 20
+    rho_ex = noh_exact_density(r[sel], t, "planar")
+    assert np.all(rho_ex == 4.0)
+    err = np.abs(p.rho[sel] / 4.0 - 1).max()
+    assert err < 0.10, err
+
+
+def test_sedov_small_3d_shock_radius_and_energy():
+    """16^3 particles (CI size): shock radius within 5 %, energy to 0.5 %."""
+    p, mats, dx = sedov_particles(16)
+    t = 0.04
+    sim = Simulation(p, mats)
+    sim.run(t, progress=False)
+    R_ex = sedov_xi0(5 / 3) * t ** 0.4
+    R = sedov_shock_radius(p.x, p.v, p.m, t)
+    h = sim.history
+    assert abs(h[-1]["total_energy"] / h[0]["total_energy"] - 1) < 5e-3    # measured 7.9e-4
+    assert abs(R / R_ex - 1) < 0.05, (R, R_ex)                              # measured 0.4 %
