@@ -34,6 +34,21 @@ def test_convergence_halving_tolerance(belt_runs):
     assert b.attrs["n_steps"] > a.attrs["n_steps"]
 
 
+def test_steps_much_longer_than_stiff_time_scales(belt_runs):
+    """The smallest bins live ~1 Myr; the L-stable method steps over them (an explicit method could not)."""
+    from evolution.kernels import _rhs
+
+    model, ds, _ = belt_runs
+    T, nb = model.tensor, model.grid.n
+    y = np.zeros(nb + 3)
+    y[:nb] = ds["N"].values[0, -1]
+    Jt = np.zeros((nb + 3, nb + 3))
+    _rhs(T.Ts, T.Ss, T.k0, T.k1, np.zeros(nb), model.masses.ravel(), np.zeros(nb), y, nb, Jt, np.zeros(nb + 3), True)
+    fastest = np.abs(np.diag(Jt)[:nb]).max()                       # 1 / shortest collisional lifetime, s^-1
+    assert 4.5 * GYR * fastest > 10 * ds.attrs["n_steps"]
+    assert np.all(np.isfinite(ds["N"].values)) and ds["N"].values.min() > -1e-6
+
+
 def test_deterministic(belt_runs):
     model, ds, _ = belt_runs
     again = model.run("4.5Gyr", n_out=9, rtol=1e-4)
