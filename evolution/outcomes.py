@@ -182,13 +182,11 @@ def collision_tensor(edges, masses, rho, qstar, lr_slope, coeff, velocity, q_fra
     v = np.asarray(velocity, dtype=float)[a, b]
     mt, mp = m[I], m[J]
     x = mp * v**2 / (2.0 * mt) / np.asarray(qstar, dtype=float).ravel()[I]
-    s = np.asarray(lr_slope, dtype=float)[a]
     f = np.empty_like(x)
     e = np.empty_like(x)
     for pa in range(P):
         w = a == pa
         f[w], e[w] = remnant_fraction(x[w], float(np.asarray(lr_slope)[pa]))
-    del s
     npair = I.size
     Y = np.zeros((npair, nb))
     sink = np.zeros(npair)

@@ -122,7 +122,7 @@ def test_two_populations_conserve_mass():
     rock = ev.Population("basalt", qdstar.published_law("basalt", "5km/s"), initial=1e6 * (D / 1e5) ** -2.5)
     ice = ev.Population("ice", qdstar.published_law("ice", "3km/s"), initial=3e5 * (D / 1e5) ** -2.5)
     model = ev.Cascade(g, [rock, ice], p_i=ev.MAIN_BELT_P_I * np.array([[1.0, 0.5], [0.5, 1.0]]),
-                       velocity=np.array([[5e5, 4e5], [4e5, 3e5]]))
+                       velocity=np.array([[5e5, 4e5], [4e5, 3e5]]), focusing=True)
     ds = model.run("1Gyr", n_out=4, rtol=1e-4)
     assert ds.attrs["max_step_mass_error"] < 1e-10
     tot = ds["total_mass"].values
