@@ -62,18 +62,20 @@ def throughput(n_target, steps):
         t += integ.step(t)
     for m in mods:
         m.seconds.clear()
-    w0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     dts = []
     for _ in range(steps):
         dt = integ.step(t)
         t += dt
         dts.append(dt)
     wall = time.perf_counter() - w0
+    cpu = time.process_time() - c0
     ms = _module_seconds(mods)
     shares = {k: v / wall for k, v in ms.items()}
     shares["core (EOS, neighbours, pair loop, integrator)"] = 1.0 - sum(shares.values())
-    return dict(n_target=sc.n_target, n_impactor=sc.n_impactor, n=p.n, steps=steps, wall=wall,
-                particle_steps_per_s=p.n * steps / wall, mean_dt=float(np.mean(dts)),
+    return dict(threads=numba.get_num_threads(), n_target=sc.n_target, n_impactor=sc.n_impactor, n=p.n,
+                steps=steps, wall=wall, cpu=cpu, particle_steps_per_s=p.n * steps / wall,
+                particle_steps_per_cpu_s=p.n * steps / cpu, mean_dt=float(np.mean(dts)),
                 dt_limit=min(integ.dt_parts, key=integ.dt_parts.get), shares=shares,
                 damage_mean=float(p.damage.mean()))
 
@@ -82,15 +84,17 @@ def peer_run(t_end):
     sc, p, mods, integ = _scene(PEER["n_target"], PEER["n_impactor"])
     t, n = 0.0, 0
     limits = {}
-    w0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     while t < t_end:
         t += integ.step(t, t_end)
         n += 1
         k = min(integ.dt_parts, key=integ.dt_parts.get)
         limits[k] = limits.get(k, 0) + 1
     wall = time.perf_counter() - w0
-    return dict(n=p.n, n_target=sc.n_target, n_impactor=sc.n_impactor, t_end=t_end, steps=n, wall=wall,
-                particle_steps_per_s=p.n * n / wall, step_limits=limits,
+    cpu = time.process_time() - c0
+    return dict(threads=numba.get_num_threads(), n=p.n, n_target=sc.n_target, n_impactor=sc.n_impactor,
+                t_end=t_end, steps=n, wall=wall, cpu=cpu, particle_steps_per_s=p.n * n / wall,
+                particle_steps_per_cpu_s=p.n * n / cpu, step_limits=limits,
                 damage_mean_target=float(p.damage[p.body == 0].mean()),
                 damage_full_fraction=float(np.mean(p.damage[p.body == 0] > 0.99)))
 
@@ -99,42 +103,49 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[10000, 40000, 100000])
     ap.add_argument("--steps", type=int, default=10)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, nargs="+", default=[2, 1])
     ap.add_argument("--peer-end", type=float, default=20.0)
     ap.add_argument("--no-peer", action="store_true")
     a = ap.parse_args(argv)
-    if a.steps < 1 or a.threads < 1 or any(s < 100 for s in a.sizes) or not a.peer_end > 0:
+    if a.steps < 1 or min(a.threads) < 1 or any(s < 100 for s in a.sizes) or not a.peer_end > 0:
         print("error: --steps/--threads must be >= 1, --sizes >= 100, --peer-end > 0", file=sys.stderr)
         return 2
-    numba.set_num_threads(min(a.threads, numba.config.NUMBA_NUM_THREADS))
-    out = dict(threads=numba.get_num_threads(), throughput=[], peer=None)
-    for n in a.sizes:
-        r = throughput(n, a.steps)
-        print(json.dumps(r), flush=True)
-        out["throughput"].append(r)
+    out = dict(throughput=[], peer=[])
+    for th in a.threads:
+        numba.set_num_threads(min(th, numba.config.NUMBA_NUM_THREADS))
+        for n in a.sizes:
+            r = throughput(n, a.steps)
+            print(json.dumps(r), flush=True)
+            out["throughput"].append(r)
     if not a.no_peer:
-        out["peer"] = peer_run(a.peer_end)
-        print(json.dumps(out["peer"]), flush=True)
+        for th in a.threads:
+            numba.set_num_threads(min(th, numba.config.NUMBA_NUM_THREADS))
+            out["peer"].append(peer_run(a.peer_end))
+            print(json.dumps(out["peer"][-1]), flush=True)
     OUTPUT.mkdir(parents=True, exist_ok=True)
     write_atomic(OUTPUT / "sph_solids_impact.json", json.dumps(out, indent=1))
-    lines = [f"## 3-D basalt impact with strength + fracture + overburden ({out['threads']} threads)", "",
+    lines = ["## 3-D basalt impact with strength + fracture + overburden", "",
              "Scene: basalt R_t = 50 km, impactor R_p = 10 km, 5 km/s, 45 deg, touching at t = 0; "
              f"{a.steps} timed steps after 2 warm-up steps (`python -m benchmarks.sph_solids_impact`).", "",
-             "| N target | N total | particle-steps/s | mean dt (s) | dt limit | "
-             "Fracture | Strength | core |", "|---|---|---|---|---|---|---|---|"]
+             "particle-steps/s is wall-clock; per CPU-s divides by the process CPU time (all threads), "
+             "which is less sensitive to the other jobs on the machine.", "",
+             "| threads | N target | N total | particle-steps/s | per CPU-s | mean dt (s) | dt limit | "
+             "Fracture | Strength | core |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in out["throughput"]:
         s = r["shares"]
-        lines.append(f"| {r['n_target']} | {r['n']} | {r['particle_steps_per_s']:.3g} | {r['mean_dt']:.3g} | "
+        lines.append(f"| {r['threads']} | {r['n_target']} | {r['n']} | {r['particle_steps_per_s']:.3g} | "
+                     f"{r['particle_steps_per_cpu_s']:.3g} | {r['mean_dt']:.3g} | "
                      f"{r['dt_limit']} | {s.get('Fracture', 0):.1%} | {s.get('Strength', 0):.1%} | "
                      f"{s['core (EOS, neighbours, pair loop, integrator)']:.1%} |")
-    if out["peer"]:
-        pr = out["peer"]
-        lines += ["", f"Peer scene ({pr['n_target']} + {pr['n_impactor']} particles) to t = {pr['t_end']:g} s: "
-                  f"{pr['steps']} steps in {pr['wall']:.0f} s wall, {pr['particle_steps_per_s']:.3g} particle-steps/s; "
+    for pr in out["peer"]:
+        ref = PEER["rate_2threads"] if pr["threads"] >= 2 else PEER["rate_1thread"]
+        lines += ["", f"Peer scene, {pr['threads']} thread(s) ({pr['n_target']} + {pr['n_impactor']} particles) to t = {pr['t_end']:g} s: "
+                  f"{pr['steps']} steps in {pr['wall']:.0f} s wall, {pr['particle_steps_per_s']:.3g} particle-steps/s "
+                  f"({pr['particle_steps_per_cpu_s']:.3g} per CPU-s); "
                   f"step limited by {pr['step_limits']}; mean target damage {pr['damage_mean_target']:.2f}.",
-                  f"OpenSPH (issue figures, not re-measured here): {PEER['rate_2threads']:.3g} particle-steps/s on "
-                  f"2 threads, {PEER['steps_20s']} steps for 20 s; ratio ours/theirs per step: "
-                  f"{pr['particle_steps_per_s'] / PEER['rate_2threads']:.2f}; steps: {PEER['steps_20s'] / pr['steps']:.0f}x fewer."]
+                  f"OpenSPH (issue figures for an unloaded machine, not re-measured here): {ref:.3g} particle-steps/s on "
+                  f"{min(pr['threads'], 2)} thread(s), {PEER['steps_20s']} steps for 20 s; ratio ours/theirs per step (wall): "
+                  f"{pr['particle_steps_per_s'] / ref:.2f}; steps: {PEER['steps_20s'] / pr['steps']:.0f}x fewer."]
     update_section("impact", "\n".join(lines))
     return 0
 
