@@ -127,6 +127,6 @@ def test_two_populations_conserve_mass():
     assert ds.attrs["max_step_mass_error"] < 1e-10
     tot = ds["total_mass"].values
     assert np.max(np.abs(tot / tot[0] - 1)) < 1e-10
-    # each population loses mass; ice (weaker, same impactors) loses a larger fraction
+    # each population loses mass to collisions
     mb = (ds["N"] * ds["mass"]).sum("diameter").values
     assert np.all(mb[:, -1] < mb[:, 0])
