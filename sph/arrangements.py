@@ -193,8 +193,8 @@ def seagen_sphere(radius: float, n: int, density: float, seed: int | None = 0) -
     ``density * V / N``.  ``seed`` seeds SEAGen's random shell rotations.
     """
     _check(radius, n, density)
-    if n < 5:
-        raise ValueError(f"n={n!r} is not allowed for arrangement='seagen'; need n >= 5 (use 'hcp' for fewer)")
+    if n < SEAGEN_MIN:
+        raise ValueError(f"n={n!r} is not allowed for arrangement='seagen'; need n >= {SEAGEN_MIN} (use 'hcp' for fewer)")
     import seagen  # local import: seagen prints on import in some versions
 
     r_prof = np.linspace(1e-3, 1.0, 1000)
@@ -214,11 +214,20 @@ def _median_nn(pos: np.ndarray) -> float:
     return float(np.median(d[:, 1]))
 
 
+SEAGEN_MIN = 5
+
+
 def sphere(radius: float, n: int, density: float, kind: str = "hcp", seed: int | None = 0,
            rotate: bool = False) -> Arrangement:
-    """Particles filling a sphere; ``kind`` in :data:`KINDS` (see the module notes)."""
+    """Particles filling a sphere; ``kind`` in :data:`KINDS` (see the module notes).
+
+    ``kind="seagen"`` with n < 5 (no shell partition possible, e.g. a tiny projectile at matched
+    spacing) falls back to the hcp lattice; the returned ``kind`` says which was used.
+    """
     if kind not in KINDS:
         raise ValueError(f"arrangement={kind!r} is unknown; allowed: {', '.join(KINDS)}")
-    if kind == "seagen":
+    if kind == "seagen" and n >= SEAGEN_MIN:
         return seagen_sphere(radius, n, density, seed=seed)
+    if kind == "seagen":
+        kind = "hcp"
     return close_packed_sphere(radius, n, density, kind=kind, rotate=rotate, seed=seed)

@@ -6,20 +6,23 @@ strengthless or empty regions" (Benz & Asphaug 1999).  Here:
 Damage cut (``damage_cut``, default 0.9)
     A particle is *intact* (carries strength) when D < damage_cut.  Damage scales the tension
     and shear a particle can carry by (1 - D), so D < 0.9 keeps particles with at least 10 % of
-    their intact strength.  Two reasons for 0.9 rather than D < 1 - eps: (i) D grows on a
-    crack-crossing time of one particle and is capped at n_active / n_flaws, so at the end of a
-    run D is nearly bimodal (about 0 outside the fracture network, at its cap - usually 1 -
-    inside); any cut between ~0.1 and ~0.99 then selects nearly the same particles, and 0.9 is
-    far from both modes; (ii) with D < 1 - eps a particle with one last inactive flaw (cap
-    (n - 1)/n, e.g. 0.9 with 10 flaws) at a crack face would count as intact and bridge the crack,
-    although it carries only a tenth of the rock's strength.  The choice is a parameter; a
-    sensitivity check (two cuts) is cheap.
+    their intact strength: the paper's fragments are "intact (undamaged)".  D is capped at
+    n_active / n_flaws, so at the end of a run a large mass fraction sits just below 1 (particles
+    with one or a few flaws never activated: 0.9 <= D < 1 holds 36 % of the target mass in the
+    laboratory run of ``benchmarks/sph_analysis_noise.py`` at N = 1000, with 41 % at D = 1, 17 %
+    below 0.1 and only 7 % in between).  Cuts between 0.5 and 0.9 give nearly the same largest
+    fragment there (M_lif/M_t = 0.19-0.21), while D < 0.99 or D < 1 count those almost strengthless
+    particles as intact and glue pieces together through the crack network (0.55-0.59): the cut
+    must stay below the cap plateau, and 0.9 does.  The choice is a parameter.
 Linking length (``linking_length`` cm, default ``link_factor * median(h)`` over intact
-    particles, ``link_factor = 1``)
-    Intact close-packed material has nearest neighbours at 1.12 dx (hcp/fcc) or about 1.0 dx
-    (SEAGen), and h = 1.2 dx in the scene builder, so b = h links every nearest-neighbour pair of
-    intact rock.  Across a crack one particle thick the intact particles are about 2 dx apart, and
-    b = 2h (the kernel support) would bridge it; b = h does not.  Intact material is at most
+    particles, ``link_factor = 1.2``)
+    Intact close-packed material has nearest neighbours at 1.12 dx (hcp/fcc; second neighbours at
+    1.59 dx) or about 1.0 dx (SEAGen), and h = 1.2 dx in the scene builder, so b = 1.2 h = 1.44 dx
+    links every nearest-neighbour pair with a 28 % margin and no second neighbours.  Across a crack
+    one particle thick the intact particles are about 2 dx apart (1.83 dx across one close-packed
+    layer): b = 2h (the kernel support) would bridge it, b = 1.2 h does not.  Below the
+    nearest-neighbour distance nothing links (b = 0.9 h = 1.08 dx gave M_lif/M_t = 0.001 in the
+    benchmark run; 1.0 h and 1.2 h gave 0.206, 1.5 h 0.215, 2 h 0.226).  Intact material is at most
     weakly strained, so its spacing stays close to the initial one.
 
 Per fragment (sorted by mass, largest first): mass (g), number of particles, centre-of-mass
@@ -54,7 +57,7 @@ __all__ = [
 ]
 
 DEFAULT_DAMAGE_CUT = 0.9
-DEFAULT_LINK_FACTOR = 1.0
+DEFAULT_LINK_FACTOR = 1.2
 
 _XYZ = ["x", "y", "z"]
 
