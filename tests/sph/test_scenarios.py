@@ -195,3 +195,11 @@ def test_arrangements_fill_the_sphere(kind):
     else:  # documented count deviations at N = 2000: hcp < 2 %, fcc < 5 % (whole shells)
         assert abs(a.n - 2000) <= (0.02 if kind == "hcp" else 0.05) * 2000
         assert a.nearest_neighbour / a.spacing == pytest.approx(CLOSE_PACKED_NN, rel=0.02)
+
+
+def test_seagen_scene_with_tiny_projectile_falls_back_to_lattice():
+    s = build_impact(300.0, 3e5, 30, Q=1e5, n_target=800, n_impactor="matched", arrangement="seagen", flaws=False)
+    assert s.n_impactor < 5 and s.n_target > 800  # SEAGen's own count for the target
+    assert sphere(1.0, 3, 1.0, kind="seagen").kind == "hcp"
+    with pytest.raises(ValueError, match="n=0"):
+        sphere(1.0, 0, 1.0, kind="seagen")
