@@ -317,14 +317,19 @@ class _SerialPool:
     def __init__(self):
         self._queue = []
 
-    def submit(self, fn, *args):
-        self._queue.append((fn, args))
-        return len(self._queue) - 1
+    def submit(self, key, fn, *args):
+        self._queue.append((key, fn, args))
 
     def done_iter(self):
+        """Yield (key, result, None) or (key, None, exception) as tasks finish."""
         while self._queue:
-            fn, args = self._queue.pop(0)
-            yield fn(*args)
+            key, fn, args = self._queue.pop(0)
+            try:
+                res = fn(*args)
+            except Exception as exc:  # a failed run: reported, the campaign goes on
+                yield key, None, exc
+            else:
+                yield key, res, None
 
     def close(self):
         pass
@@ -344,15 +349,20 @@ class _DaskPool:
                                         processes=processes, dashboard_address=None)
             self.client = Client(self.cluster)
         self._ac = as_completed()
+        self._keys = {}
 
-    def submit(self, fn, *args):
-        fut = self.client.submit(fn, *args, pure=False)
+    def submit(self, key, fn, *args):
+        fut = self.client.submit(fn, *args, pure=False, key=f"run-{key}-{os.urandom(4).hex()}")
+        self._keys[fut.key] = key
         self._ac.add(fut)
-        return fut
 
     def done_iter(self):
         for fut in self._ac:
-            yield fut.result()  # a failed task re-raises here: the campaign stops, files stay
+            key = self._keys.pop(fut.key)
+            if fut.status == "error":
+                yield key, None, fut.exception()
+            else:
+                yield key, fut.result(), None
 
     def close(self):
         self.client.close()
@@ -371,7 +381,10 @@ def run_campaign(campaign: Campaign, output, *, runs_dir=None, executor: str = "
     runs_dir : where runs/<run_id>.nc go (default: ``runs/`` next to ``output``).
     executor : "dask" (LocalCluster from ``campaign.cluster``, or ``scheduler`` address) or "serial".
     runner : a callable replacing the configured runner (tests); must be picklable for dask.
-    Returns {"records": [...], "qdstar": [QDStarResult per group] (qdstar mode), "n_new": runs made}.
+    A run that raises is reported in "failed" (run_id, one-line message); its group makes no
+    further runs, the other groups go on, and a restart retries it (it left no file).
+    Returns {"records": [...], "n_new": runs made, "n_resumed": runs read from files,
+    "failed": [...], "qdstar": [QDStarResult per group] (qdstar mode)}.
     """
     output = Path(output)
     runs_dir = Path(runs_dir) if runs_dir is not None else output.parent / "runs"
@@ -425,11 +438,12 @@ def run_campaign(campaign: Campaign, output, *, runs_dir=None, executor: str = "
         bar = tqdm(total=max(campaign.n_runs_estimate(), n_resumed), initial=n_resumed, unit="run",
                    desc=campaign.name, file=sys.stderr)
     in_flight: dict[str, int] = {}
+    failed: list[tuple[str, str]] = []
     n_new = 0
 
     def submit(gi, spec):
         in_flight[spec.run_id] = gi
-        pool.submit(_execute_run, spec, runner_cfg, str(runs_dir), attrs, threads)
+        pool.submit(spec.run_id, _execute_run, spec, runner_cfg, str(runs_dir), attrs, threads)
 
     try:
         for gi in range(len(campaign.groups)):
@@ -440,8 +454,16 @@ def run_campaign(campaign: Campaign, output, *, runs_dir=None, executor: str = "
             else:
                 for spec in todo[gi]:
                     submit(gi, spec)
-        for rec in pool.done_iter():
-            gi = in_flight.pop(rec["run_id"])
+        for run_id, rec, exc in pool.done_iter():
+            gi = in_flight.pop(run_id)
+            if exc is not None:
+                # the run has no file and will be redone on restart; its group stops here
+                msg = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                failed.append((run_id, msg))
+                say(f"run {run_id} failed ({msg}); group {gi} stopped")
+                if bar is not None:
+                    bar.total = max(1, bar.total - 1)
+                continue
             done_records[rec["run_id"]] = rec
             order[rec["run_id"]] = (gi, rec["Q"])
             n_new += 1
@@ -460,7 +482,8 @@ def run_campaign(campaign: Campaign, output, *, runs_dir=None, executor: str = "
             bar.close()
         pool.close()
 
-    out = {"records": _ordered(done_records, order), "n_new": n_new, "n_resumed": n_resumed}
+    out = {"records": _ordered(done_records, order), "n_new": n_new, "n_resumed": n_resumed,
+           "failed": failed}
     if campaign.mode == "qdstar":
         out["qdstar"] = [s.result() for s in searches]
         out["qdstar_file"], out["selected_file"] = _write_qdstar_files(out["qdstar"], output, attrs)
@@ -577,6 +600,11 @@ def execute(args) -> int:
         print(f"Q_D* per group in {out['qdstar_file']}; fitted runs in {out['selected_file']}")
     for res in out.get("qdstar", []):
         print(res.summary())
+    for run_id, msg in out["failed"]:
+        print(f"failed: {run_id}: {msg}", file=sys.stderr)
+    if out["failed"]:
+        print(f"{len(out['failed'])} runs failed; start the campaign again to retry them", file=sys.stderr)
+        return 1
     return 0
 
 

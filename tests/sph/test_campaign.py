@@ -110,8 +110,10 @@ def test_crash_then_resume_equals_uninterrupted(tmp_path):
     ref = run_campaign(camp, tmp_path / "ref" / "results.nc", executor="serial", progress=False)
     n_total = len(ref["records"])
     crashing = SyntheticRunner(LawQDStar(2.0), model="logistic", noise=0.02, fail_after=7)
-    with pytest.raises(RuntimeError, match="simulated failure"):
-        run_campaign(camp, tmp_path / "b" / "results.nc", executor="serial", progress=False, runner=crashing)
+    broken = run_campaign(camp, tmp_path / "b" / "results.nc", executor="serial", progress=False, runner=crashing)
+    # every run after the 7th raised: reported per run, each group stopped at its first failure
+    assert broken["n_new"] == 7 and len(broken["failed"]) == 6
+    assert all("simulated failure" in msg for _, msg in broken["failed"])
     assert len(list((tmp_path / "b" / "runs").glob("*.nc"))) == 7
     assert read_results(tmp_path / "b" / "results.nc").sizes["run"] == 7  # written after every run
     counting = SyntheticRunner(LawQDStar(2.0), model="logistic", noise=0.02)
