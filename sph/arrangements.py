@@ -33,7 +33,7 @@ Kinds
     Nested spherical shells from SEAGen (Kegerreis et al. 2019, MNRAS 487, 5029; package
     ``seagen``), each shell an equal-area (SEA) partition of the sphere with a random rotation.
     The arrangement is nearly isotropic and its surface is smooth, but SEAGen returns its own
-    particle count (a few % above the request at N ~ 1e3-1e4; 42,646 for 42,000), radial
+    particle count (measured: 866 for 800, 1375 for 1000, 8793 for 7000, 42,646 for 42,000), radial
     ordering (shell spacing is slightly different from the in-shell spacing, and the outermost
     shell sits half a shell below the surface), and irregular spacing where the shells'
     partitions are stitched together.  The random shell rotations make it seed-dependent.
