@@ -108,6 +108,11 @@ class Cascade:
     tail_slope : if set (one population only), projectiles below the grid are included as a
         power-law tail dN/dD ~ D^-tail_slope continuing the smallest bin over ``tail_bins`` ghost
         bins (``outcomes.fold_tail``); None (default): a sharp cut-off at the smallest bin.
+        A float is a user-given fixed slope.  ``"self-consistent"``: the slope is taken from the
+        computed distribution -- initially the slope of the 4 smallest bins of the initial
+        distribution (``boundary.bottom_slope``), then, for steady states, found by
+        ``boundary.self_consistent_steady_state`` (``run`` itself keeps the current value fixed;
+        ``set_tail_slope`` changes it).  ``tail_mode`` records which ("fixed", "self-consistent").
     tail_bins : number of ghost bins; default: enough to reach 100 times below the smallest
         projectile that disrupts the smallest bin (Q = Q_D*), at least 10.
     """
@@ -120,7 +125,7 @@ class Cascade:
     q_frag: float = 3.5
     eta: float = 0.5
     stochastic_from: object = None
-    tail_slope: float | None = None
+    tail_slope: float | str | None = None
     tail_bins: int | None = None
     tensor: CollisionTensor = field(init=False, repr=False)
 
@@ -142,6 +147,16 @@ class Cascade:
         self.masses = np.array([self.grid.masses(p.rho) for p in self.populations])
         grid = self.grid
         nt = 0
+        self.tail_mode = None if self.tail_slope is None else "fixed"
+        if isinstance(self.tail_slope, str):
+            if self.tail_slope != "self-consistent":
+                raise ValueError(f"tail_slope={self.tail_slope!r}; allowed: None, a float < 4, 'self-consistent'")
+            if P != 1:
+                raise ValueError(f"tail_slope={self.tail_slope!r} needs exactly one population; have {P}")
+            from .boundary import TAIL_SLOPE_RANGE, bottom_slope
+            self.tail_mode = "self-consistent"
+            p0 = bottom_slope(self.grid, self.populations[0].initial, min(4, self.grid.n))
+            self.tail_slope = float(min(max(p0, TAIL_SLOPE_RANGE[0]), TAIL_SLOPE_RANGE[1]))
         if self.tail_slope is not None:
             if P != 1:
                 raise ValueError(f"tail_slope={self.tail_slope!r} needs exactly one population; have {P}")
@@ -179,10 +194,28 @@ class Cascade:
         tensor = collision_tensor(grid.edges, masses, np.array([p.rho for p in self.populations]),
                                   qstar, np.array([p.lr_slope for p in self.populations]), coeff, v,
                                   q_frag=self.q_frag, eta=self.eta, stochastic_from=ist)
-        if nt:
-            alpha = grid.ratio ** ((self.tail_slope - 1.0) * (nt - np.arange(nt)))
-            tensor = fold_tail(tensor, nt, alpha, masses[0, :nt])
+        self._tensor_ext = tensor if nt else None
+        self._ghost_masses = masses[0, :nt] if nt else None
         self.tensor = tensor
+        if nt:
+            self.set_tail_slope(self.tail_slope)
+
+    def set_tail_slope(self, slope: float) -> None:
+        """Change the slope of the power-law tail (ghost bins, ``outcomes.fold_tail``) in place.
+
+        Only the fold is redone (the collision tensor of the extended grid is kept), so this is cheap;
+        used by ``boundary.self_consistent_steady_state`` to find the tail slope from the computed
+        distribution.  Needs a cascade built with a tail (``tail_slope`` not None).
+        """
+        if self._tensor_ext is None:
+            raise ValueError("set_tail_slope: this cascade has no tail; build it with tail_slope=<float>")
+        slope = float(slope)
+        if not (np.isfinite(slope) and slope < 4.0):
+            raise ValueError(f"tail_slope={slope!r} must be a finite slope < 4")
+        nt = self.tail_bins
+        alpha = self.grid.ratio ** ((slope - 1.0) * (nt - np.arange(nt)))
+        self.tensor = fold_tail(self._tensor_ext, nt, alpha, self._ghost_masses)
+        self.tail_slope = slope
 
     # ------------------------------------------------------------------------------------------
     @property

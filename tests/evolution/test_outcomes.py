@@ -109,3 +109,21 @@ def test_rates_match_independent_pairwise_sum():
         _rhs(T.Ts, T.Ss, T.k0, T.k1, np.zeros(nb), m, np.zeros(nb), yp, nb, np.zeros((nb + 3, nb + 3)), Fp, False)
         fd = (Fp[:nb] - F[:nb]) / (y[l] * 1e-6)
         assert np.max(np.abs(fd - Jt[l, :nb])) <= 1e-5 * np.abs(fd).max()
+
+
+def test_tail_fold_conserves_mass_for_any_slope():
+    """Ghost-bin tail (outcomes.fold_tail): every collision's yield conserves mass, before and after set_tail_slope."""
+    model, _ = _small_model(tail_slope=3.3)
+    m = model.masses.ravel()
+    T0 = model.tensor
+    for p in (3.3, 2.2, 3.9):
+        model.set_tail_slope(p)
+        T = model.tensor
+        net = T.Ts @ m + T.Ss
+        scale = np.abs(T.Ts) @ m + np.abs(T.Ss)
+        assert np.max(np.abs(net) / np.where(scale > 0, scale, 1.0)) < 1e-14
+    assert not np.array_equal(T.Ts, T0.Ts)            # the slope really changed the fold
+    with pytest.raises(ValueError, match="tail_slope"):
+        model.set_tail_slope(4.5)
+    with pytest.raises(ValueError, match="no tail"):
+        _small_model()[0].set_tail_slope(3.0)
