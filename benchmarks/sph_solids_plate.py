@@ -6,7 +6,7 @@
 Ours: ``sph.testproblems.solid_problems.oscillating_plate(ny)`` (dx = H/(ny-1); ny = 11 is
 Gray's and PySPH's dx = 0.2 cm: 126 x 11 = 1386 particles, the L/4 root clamped), artificial
 stress 0.3, alpha = beta = 1 (as PySPH's example), linear-consistency corrected gradv, Courant
-0.3, run for ``--periods`` thin-plate periods.  Theirs: PySPH's own example
+0.45 (PySPH's fixed dt = 1e-5 s is Courant ~0.48 in our definition), run for ``--periods`` thin-plate periods.  Theirs: PySPH's own example
 ``pysph/examples/solid_mech/oscillating_plate.py`` (same L, H, rho, E, nu, V_f, dx; its plate
 has the same 1386 particles plus 3 layers of wall particles around the root; fixed dt = 1e-5 s)
 run with ``--tf`` = the same end time, in a separate virtualenv, single-threaded.  For both, the
@@ -83,9 +83,12 @@ def theirs(python, periods):
     if probe.returncode != 0:
         return dict(code="pysph", error=f"PySPH not importable with {python}: {probe.stderr.strip().splitlines()[-1:]}")
     version, root = probe.stdout.split()
-    example = Path(root) / "examples" / "solid_mech" / "oscillating_plate.py"
     with tempfile.TemporaryDirectory() as d:
-        cmd = [python, str(example), "--tf", f"{periods * T:.6f}", "--pfreq", "100", "-d", d]
+        # the example's own Application, without its post_process (which needs matplotlib)
+        runner = ("import sys; sys.argv = ['oscillating_plate.py'] + sys.argv[1:]; "
+                  "from pysph.examples.solid_mech.oscillating_plate import OscillatingPlate; "
+                  "OscillatingPlate().run()")
+        cmd = [python, "-c", runner, "--tf", f"{periods * T:.6f}", "--pfreq", "100", "-d", d, "-q"]
         env = dict(os.environ, OMP_NUM_THREADS="1")
         w0 = time.perf_counter()
         r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=d)
@@ -101,7 +104,7 @@ def theirs(python, periods):
     return dict(code="pysph", version=version, n=data["n_plate"] + (data["n_wall"] or 0),
                 n_plate=data["n_plate"], n_wall=data["n_wall"], steps=int(round(periods * T / 1e-5)),
                 wall=wall, period=Tm, period_error=Tm / T - 1, crossings=zc.tolist(),
-                note="wall time includes PySPH's code generation/compilation on the first run")
+                note="wall time of the whole PySPH process (start-up ~3 s; generated code cached from an earlier run)")
 
 
 def main(argv=None):
@@ -109,7 +112,7 @@ def main(argv=None):
     ap.add_argument("--ny", type=int, default=11)
     ap.add_argument("--periods", type=float, default=2.0)
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--courant", type=float, default=0.3)
+    ap.add_argument("--courant", type=float, default=0.45)
     ap.add_argument("--pysph", default="/tmp/pysph-venv/bin/python")
     ap.add_argument("--no-pysph", action="store_true")
     a = ap.parse_args(argv)
