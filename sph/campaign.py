@@ -205,7 +205,7 @@ def parse_campaign(doc: dict, source: str = "<dict>") -> Campaign:
     runner.setdefault("kind", "sph")
     make_runner(runner)  # validate now, before any work
     driver = dict(doc.get("driver", {}))
-    allowed_driver = {"max_runs", "f_window", "max_step", "min_separation", "f_sigma", "s"}
+    allowed_driver = {"max_runs", "f_window", "max_step", "min_separation", "f_sigma", "s", "batch"}
     bad = set(driver) - allowed_driver
     if bad:
         raise ValueError(f"{source}: unknown key(s) {sorted(bad)} in [driver]; allowed: {sorted(allowed_driver)}")
@@ -400,31 +400,57 @@ def run_campaign(campaign: Campaign, output, *, runs_dir=None, executor: str = "
     existing = _load_existing(runs_dir, fp)
     say = log or (lambda s: None)
 
-    # per-group state
+    # per-group state.  Q_D* groups advance in batches (sph.driver.QDStarSearch.propose_batch;
+    # one run per batch unless [driver] batch = true): a batch's records are told to the search in
+    # the batch's order once all of them are in, so the search only depends on the records, never
+    # on which worker finished first - the condition for an exact resume.
     searches = []
+    batches: dict[int, list] = {}
+    got: dict[int, dict] = {}
+    dead: set[int] = set()
     todo: list[list[ImpactSpec]] = []
     done_records: dict[str, dict] = {}
     order: dict[str, tuple] = {}
+    used_existing: set[str] = set()
+
+    def known(gi, spec):
+        rec = done_records.get(spec.run_id) or existing.get(spec.run_id)
+        if rec is not None:
+            if spec.run_id not in done_records:
+                used_existing.add(spec.run_id)
+            done_records[spec.run_id] = rec
+            order[spec.run_id] = (gi, rec["Q"])
+        return rec
+
+    def advance(gi) -> list:
+        """Tell completed batches, open new ones; return the specs of group gi to run now."""
+        s = searches[gi]
+        while True:
+            if gi not in batches:
+                batch = s.propose_batch()
+                if not batch:
+                    return []
+                batches[gi], got[gi] = batch, {}
+            for spec in batches[gi]:
+                if spec.run_id not in got[gi] and (rec := known(gi, spec)) is not None:
+                    got[gi][spec.run_id] = rec
+            missing = [sp for sp in batches[gi] if sp.run_id not in got[gi]]
+            if missing:
+                return missing
+            for spec in batches.pop(gi):
+                s.tell(got[gi][spec.run_id])
+            got.pop(gi)
+
+    first: list[tuple[int, ImpactSpec]] = []
     for gi, base in enumerate(campaign.groups):
         if campaign.mode == "qdstar":
-            s = QDStarSearch(base, **campaign.driver)
-            while (spec := s.propose()) is not None and spec.run_id in existing:
-                rec = existing[spec.run_id]
-                s.tell(rec)
-                done_records[spec.run_id] = rec
-                order[spec.run_id] = (gi, rec["Q"])
-            searches.append(s)
+            searches.append(QDStarSearch(base, **campaign.driver))
+            first += [(gi, sp) for sp in advance(gi)]
         else:
-            specs = campaign.explicit_specs(gi)
-            left = []
-            for spec in specs:
-                if spec.run_id in existing:
-                    done_records[spec.run_id] = existing[spec.run_id]
-                    order[spec.run_id] = (gi, existing[spec.run_id]["Q"])
-                else:
-                    left.append(spec)
-            todo.append(left)
-    n_resumed = len(done_records)
+            for spec in campaign.explicit_specs(gi):
+                if known(gi, spec) is None:
+                    first.append((gi, spec))
+    n_resumed = len(used_existing)
     if n_resumed:
         say(f"resuming: {n_resumed} finished runs found in {runs_dir}")
         _write_results(done_records, order, output, attrs)
@@ -442,24 +468,21 @@ def run_campaign(campaign: Campaign, output, *, runs_dir=None, executor: str = "
     n_new = 0
 
     def submit(gi, spec):
+        if spec.run_id in in_flight:
+            return
         in_flight[spec.run_id] = gi
         pool.submit(spec.run_id, _execute_run, spec, runner_cfg, str(runs_dir), attrs, threads)
 
     try:
-        for gi in range(len(campaign.groups)):
-            if campaign.mode == "qdstar":
-                spec = searches[gi].propose()
-                if spec is not None:
-                    submit(gi, spec)
-            else:
-                for spec in todo[gi]:
-                    submit(gi, spec)
+        for gi, spec in first:
+            submit(gi, spec)
         for run_id, rec, exc in pool.done_iter():
             gi = in_flight.pop(run_id)
             if exc is not None:
                 # the run has no file and will be redone on restart; its group stops here
                 msg = f"{type(exc).__name__}: {exc}".splitlines()[0]
                 failed.append((run_id, msg))
+                dead.add(gi)
                 say(f"run {run_id} failed ({msg}); group {gi} stopped")
                 if bar is not None:
                     bar.total = max(1, bar.total - 1)
@@ -467,11 +490,8 @@ def run_campaign(campaign: Campaign, output, *, runs_dir=None, executor: str = "
             done_records[rec["run_id"]] = rec
             order[rec["run_id"]] = (gi, rec["Q"])
             n_new += 1
-            if campaign.mode == "qdstar":
-                s = searches[gi]
-                s.tell(rec)
-                spec = s.propose()
-                if spec is not None:
+            if campaign.mode == "qdstar" and gi not in dead:
+                for spec in advance(gi):
                     submit(gi, spec)
             _write_results(done_records, order, output, attrs)
             if bar is not None:

@@ -153,13 +153,16 @@ class QDStarSearch:
     f_window : (lo, hi), accepted f range, 0 < lo < 0.5 < hi < 1.
     max_step, min_separation : bounds on steps in ln Q (see module docstring).
     f_sigma : 1-sigma scatter of f (dimensionless) for the uncertainty of Q_D*, or None.
+    batch : if True, :meth:`propose_batch` proposes every uncovered target at once (runs that
+        can go in parallel; see the module docstring); if False it proposes one run.
     """
 
     TARGETS = (0.5, 0.4, 0.6)
 
     def __init__(self, base: ImpactSpec, *, q_guess: float | None = None, s: float | None = None,
                  max_runs: int = 8, f_window=(0.3, 0.7), max_step: float = math.log(4.0),
-                 min_separation: float = math.log(1.05), f_sigma: float | None = None):
+                 min_separation: float = math.log(1.05), f_sigma: float | None = None,
+                 batch: bool = False):
         if not isinstance(base, ImpactSpec):
             raise ValueError(f"base={base!r} must be an ImpactSpec")
         if not isinstance(max_runs, int) or isinstance(max_runs, bool) or max_runs < 3:
@@ -192,6 +195,7 @@ class QDStarSearch:
         self.max_step, self.min_sep = float(max_step), float(min_separation)
         self.m_t = target_mass(base.material, base.target_radius)
         self.f_sigma = f_sigma
+        self.batch = bool(batch)
         self.records: list[dict] = []
         self._pending: ImpactSpec | None = None
 
@@ -231,6 +235,34 @@ class QDStarSearch:
         if self._pending is None:
             self._pending = self.spec_for(math.exp(self._next_x()))
         return self._pending
+
+    def propose_batch(self) -> list[ImpactSpec]:
+        """Runs that can be made now, in parallel ([] when done); a function of the records only.
+
+        Sequential mode: ``[propose()]``.  Batch mode: the first run alone (the first guess); then
+        one run for each target f_t in (0.5, 0.4, 0.6) farther than 0.05 from every accepted f
+        (if none is, the farthest target), each predicted from the same records (step 3) and kept
+        ``min_separation`` apart from earlier runs and from each other; at most the remaining
+        budget.  Tell all of a batch's records, in the batch's order, before the next call.
+        """
+        if self.done:
+            return []
+        if not self.batch or not self.records:
+            return [self.propose()]
+        pts = self.points
+        acc = [f for _, f in self._accepted()]
+        dist = {t: (min(abs(t - f) for f in acc) if acc else math.inf) for t in self.TARGETS}
+        targets = [t for t in self.TARGETS if dist[t] > 0.05]
+        if not targets:
+            targets = [max(self.TARGETS, key=lambda t: dist[t])]
+        planned = list(pts)  # runs made plus runs planned in this batch (at their target f)
+        out = []
+        for ft in targets[: self.max_runs - len(self.records)]:
+            x = _predict_x(pts, ft, self.s, self.max_step)
+            x = _separate(x, [p[0] for p in planned], ft, planned, self.min_sep)
+            planned.append((x, ft))
+            out.append(self.spec_for(math.exp(x)))
+        return out
 
     def tell(self, record: dict) -> None:
         """Add the record of a finished run (any run of this group, usually the proposed one)."""

@@ -93,6 +93,19 @@ def test_qdstar_campaign_recovers_known_thresholds(tmp_path):
     assert np.allclose(got, sorted(qd.qdstar.values), rtol=1e-9)
 
 
+def test_batch_mode_converges_with_parallel_runs(tmp_path):
+    """[driver] batch = true: after the first run each group proposes its open targets at once."""
+    camp = load_campaign(write_toml(tmp_path, "[driver]\nbatch = true\n"))
+    out = run_campaign(camp, tmp_path / "results.nc", executor="serial", progress=False)
+    seq = run_campaign(load_campaign(write_toml(tmp_path, name="s.toml")), tmp_path / "s" / "results.nc",
+                       executor="serial", progress=False)
+    for res, ref, base in zip(out["qdstar"], seq["qdstar"], camp.groups):
+        assert res.converged and res.n_runs <= 8
+        assert abs(np.log(res.qdstar / LawQDStar(2.0)(base))) < 0.2
+    # batches put several runs of a group in flight; that costs at most a few extra runs
+    assert sum(r.n_runs for r in out["qdstar"]) <= sum(r.n_runs for r in seq["qdstar"]) + 2 * len(camp.groups)
+
+
 def test_explicit_mode(tmp_path):
     extra = ""
     text = TOML.format(extra=extra).replace('mode = "qdstar"', 'mode = "explicit"\nQ_over_guess = [0.5, 1.0, 2.0]')
@@ -105,14 +118,16 @@ def test_explicit_mode(tmp_path):
     assert ds.sizes["run"] == 18 and validate(ds) == []
 
 
-def test_crash_then_resume_equals_uninterrupted(tmp_path):
-    camp = load_campaign(write_toml(tmp_path))
+@pytest.mark.parametrize("batch", [False, True])
+def test_crash_then_resume_equals_uninterrupted(tmp_path, batch):
+    camp = load_campaign(write_toml(tmp_path, "[driver]\nbatch = true\n" if batch else ""))
     ref = run_campaign(camp, tmp_path / "ref" / "results.nc", executor="serial", progress=False)
     n_total = len(ref["records"])
     crashing = SyntheticRunner(LawQDStar(2.0), model="logistic", noise=0.02, fail_after=7)
     broken = run_campaign(camp, tmp_path / "b" / "results.nc", executor="serial", progress=False, runner=crashing)
     # every run after the 7th raised: reported per run, each group stopped at its first failure
-    assert broken["n_new"] == 7 and len(broken["failed"]) == 6
+    # (in batch mode the other runs of a failed batch still run and fail too)
+    assert broken["n_new"] == 7 and (len(broken["failed"]) >= 6 if batch else len(broken["failed"]) == 6)
     assert all("simulated failure" in msg for _, msg in broken["failed"])
     assert len(list((tmp_path / "b" / "runs").glob("*.nc"))) == 7
     assert read_results(tmp_path / "b" / "results.nc").sizes["run"] == 7  # written after every run
