@@ -72,6 +72,8 @@ def to_dataset(model, t_out, out, stats) -> xr.Dataset:
             "eta": model.eta,
             "focusing": int(model.focusing),
             "laws": "; ".join(f"{p.name}: {p.law!r}" for p in model.populations),
+            "boundary": getattr(model, "tail_mode", None) or "sharp",
+            "tail_slope": float("nan") if model.tail_slope is None else float(model.tail_slope),
             **stats,
         },
     )

@@ -43,6 +43,7 @@ def _steady(s_exp, d_ratio, boundary):
         # steady: the last decade of time changed nothing in the fit range
         w = (D >= 10.0) & (D <= 1e5)
         assert np.max(np.abs(N[1, w] / N[0, w] - 1)) < 1e-6
+        assert ds.attrs["boundary"] == "sharp" and np.isnan(ds.attrs["tail_slope"])
     else:
         model = ev.Cascade(g, [pop], p_i=1e-20, velocity=v, tail_slope="self-consistent")
         assert model.tail_slope == pytest.approx(P_START, abs=1e-12)    # first guess: the initial state
@@ -50,6 +51,7 @@ def _steady(s_exp, d_ratio, boundary):
         N = ds["N"].isel(population=0).values
         assert abs(ds.attrs["tail_residual"]) < 1e-3
         assert abs(bottom_slope(g, N[1], 4) - ds.attrs["tail_slope"]) < 1e-3
+        assert ds.attrs["boundary"] == "self-consistent" and model.tail_slope == ds.attrs["tail_slope"]
     assert ds.attrs["max_step_mass_error"] < 1e-10
     return fit_slope(D, N[1], 10.0, 1e5), ds
 
