@@ -48,6 +48,7 @@ __all__ = [
     "assign_flaws",
     "assign_body_flaws",
     "effective_stress",
+    "effective_stress_dcube",
     "damage_rates",
     "damage_cap",
     "damage_max_dt",
@@ -177,6 +178,20 @@ def effective_stress(P, S, damage, sigma_eff):
     for i in prange(n):
         d = damage[i] if damage.shape[0] > 0 else 0.0
         f = 1.0 - d
+        p = P[i] * f if P[i] < 0.0 else P[i]
+        for a in range(3):
+            for b in range(3):
+                sigma_eff[i, a, b] = f * S[i, a, b]
+            sigma_eff[i, a, a] -= p
+
+
+@njit(cache=True, parallel=True)
+def effective_stress_dcube(P, S, dcube, sigma_eff):
+    """As :func:`effective_stress` with D = clip(dcube, 0, 1)^3 from the evolved D^(1/3)."""
+    n = P.shape[0]
+    for i in prange(n):
+        dc = min(max(dcube[i], 0.0), 1.0)
+        f = 1.0 - dc * dc * dc
         p = P[i] * f if P[i] < 0.0 else P[i]
         for a in range(3):
             for b in range(3):

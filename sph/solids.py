@@ -27,7 +27,7 @@ from qdstar.tables import material as _table_material
 
 from .artificial_stress import artificial_stress_tensor
 from .damage import (FractureParams, assign_body_flaws, damage_cap, damage_max_dt, damage_rates,
-                     effective_stress)
+                     effective_stress_dcube)
 from .strength import deviatoric_stress_rate, von_mises_return
 
 __all__ = ["SolidMaterial", "Strength", "Fracture", "ArtificialStress", "solid_modules", "flaw_particles"]
@@ -177,18 +177,17 @@ class Fracture(_Timed):
         p.add_array("strain", (), "f8", "1", "local tensile strain of the fracture criterion", kind="derived")
         self._pl = np.zeros(p.n if self.lithostatic else 0)
         self._pl_one = np.zeros(p.n if self.lithostatic else 0)
-        self._dmg = np.zeros(p.n)
 
     def prepare(self, p, t):
         t0 = self._tic()
-        np.clip(p.dcube, 0.0, 1.0, out=self._dmg)
-        self._dmg **= 3
-        effective_stress(p.P, p.S, self._dmg, p.sigma_eff)
+        effective_stress_dcube(p.P, p.S, p.dcube, p.sigma_eff)
         self._toc("prepare", t0)
 
     def rates(self, p, t):
         t0 = self._tic()
-        if self.lithostatic:
+        if len(self.lithostatic) == 1:
+            self.lithostatic[0].fill(p.x, p.body, self._pl)
+        elif self.lithostatic:
             self._pl[:] = 0.0
             for L in self.lithostatic:
                 L.fill(p.x, p.body, self._pl_one)
