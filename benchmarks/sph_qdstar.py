@@ -33,11 +33,11 @@ from sph.driver import angle_factor
 HERE = Path(__file__).resolve().parent
 
 
-def _campaign(name, radii, angle, n_targets, max_runs, t_cap):
+def _campaign(name, radii, angle, n_targets, max_runs, t_cap, batch=True):
     doc = {
         "campaign": {"name": name, "mode": "qdstar", "materials": ["basalt"], "speeds": ["3km/s"],
                      "radii": list(radii), "angles": [angle], "n_target": list(n_targets), "seeds": [1]},
-        "driver": {"max_runs": max_runs},
+        "driver": {"max_runs": max_runs, "batch": batch},
         "end_rule": {"t_cap_crossings": t_cap},
         "cluster": {"n_workers": 2, "threads_per_worker": 1},
     }

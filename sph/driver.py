@@ -28,7 +28,8 @@ Search (a bounded secant in x = ln Q; f is assumed to decrease with Q):
 
 The driver is a state machine (:class:`QDStarSearch`: ``propose()`` a spec, ``tell(record)`` the
 outcome), so a campaign can interleave many groups on a cluster; :func:`find_qdstar` is the plain
-sequential loop with a runner.
+sequential loop with a runner.  With ``batch=True``, :meth:`QDStarSearch.propose_batch` proposes,
+once a run is accepted, one run per open target at once (parallel runs within a group).
 """
 from __future__ import annotations
 
@@ -239,15 +240,16 @@ class QDStarSearch:
     def propose_batch(self) -> list[ImpactSpec]:
         """Runs that can be made now, in parallel ([] when done); a function of the records only.
 
-        Sequential mode: ``[propose()]``.  Batch mode: the first run alone (the first guess); then
-        one run for each target f_t in (0.5, 0.4, 0.6) farther than 0.05 from every accepted f
+        Sequential mode: ``[propose()]``.  Batch mode: one run at a time (as in sequential mode)
+        until a run is accepted; then one run for each target f_t in (0.5, 0.4, 0.6) farther
+        than 0.05 from every accepted f
         (if none is, the farthest target), each predicted from the same records (step 3) and kept
         ``min_separation`` apart from earlier runs and from each other; at most the remaining
         budget.  Tell all of a batch's records, in the batch's order, before the next call.
         """
         if self.done:
             return []
-        if not self.batch or not self.records:
+        if not self.batch or not self._accepted():
             return [self.propose()]
         pts = self.points
         acc = [f for _, f in self._accepted()]
