@@ -222,3 +222,21 @@ def test_end_monitor_rule():
         EndRule(t_min_crossings=3.0, t_cap_crossings=2.0)
     with pytest.raises(ValueError, match="check_every"):
         EndRule(check_every=0)
+
+
+def test_batch_proposals_are_parallel_and_pure():
+    base = base_spec("3m", "30deg")
+    runner = SyntheticRunner(LawQDStar(2.0), model="logistic", noise=0.02, noise_seed=5)
+    s = QDStarSearch(base, batch=True)
+    sizes = []
+    while batch := s.propose_batch():
+        assert [b.run_id for b in s.propose_batch()] == [b.run_id for b in batch]  # pure
+        sizes.append(len(batch))
+        for spec in batch:
+            s.tell(run_impact(spec, runner))
+    res = s.result()
+    assert res.converged and res.n_runs <= 8
+    assert max(sizes) >= 2  # at least one batch ran several runs of the group in parallel
+    lq = np.sort(np.log([r["Q"] for r in res.records]))
+    assert np.all(np.diff(lq) >= math.log(1.05) * (1 - 1e-12))
+    assert abs(np.log(res.qdstar / LawQDStar(2.0)(base))) < 0.2
