@@ -85,7 +85,11 @@ def self_consistent_steady_state(model, t_end, n_fit: int = 4, tol: float = 1e-3
         raise ValueError(f"tol={tol!r} must be > 0")
     if int(max_iter) < 2:
         raise ValueError(f"max_iter={max_iter!r} must be >= 2")
+    if not (np.isfinite(steady_tol) and steady_tol > 0):
+        raise ValueError(f"steady_tol={steady_tol!r} must be > 0")
     grid = model.grid
+    if not 3 <= int(n_fit) <= grid.n:
+        raise ValueError(f"n_fit={n_fit!r} must be between 3 and the number of bins ({grid.n})")
     y = model.initial_state()
     p = _clip(bottom_slope(grid, y[:grid.n], n_fit) if p_start is None else float(p_start))
     t_out = np.array([0.1 * t_end, t_end])

@@ -95,5 +95,7 @@ def test_self_consistent_tail_independent_of_first_guess():
     assert abs(got[0] - got[1]) < 3e-3
     with pytest.raises(ValueError, match="tail"):
         self_consistent_steady_state(ev.Cascade(g, [pop], p_i=1e-20), 1e16)
+    with pytest.raises(ValueError, match="n_fit"):
+        self_consistent_steady_state(model, 1e16, n_fit=2, p_start=3.0)
     with pytest.raises(ValueError, match="tail_slope"):
         ev.Cascade(g, [pop], tail_slope="auto")
