@@ -10,9 +10,12 @@ One step of size dt from state y0 (x, v, rho, u, h and every field the modules d
 The position rate is the velocity at the evaluation point.  Time step:
 
     dt = min( C min_i h_i / (c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)),
-              C_a min_i sqrt(h_i / |a_i|),  min over modules of max_dt(p),  dt_max )
+              C_a min_i sqrt(h_i / |a_i|),  C_rho min_i rho_i / |drho_i/dt|,
+              min over modules of max_dt(p),  dt_max )
 
-(C = ``courant`` ~ 0.3, C_a = ``accel_courant``), clipped so that the step lands on the
+(C = ``courant`` ~ 0.3, C_a = ``accel_courant`` 0.3, C_rho = ``density_courant`` 0.1: the
+continuity density must not change by more than 10 % in a step - without it the density at the
+centre of a Sedov blast, which tends to 0, overshoots to negative values), clipped so that the step lands on the
 requested end time.  Evaluation order (each half step):
 
     1. EOS: P, cs for every particle (:func:`sph.eos.eos_all`);
@@ -28,7 +31,10 @@ requested end time.  Evaluation order (each half step):
 After each full step ``module.finish_step(p, t, dt)`` runs, h is clipped to [h_min, h_max] and
 the evolved fields are checked: a non-finite value raises :class:`NonFiniteError` naming the
 particle, the quantity and the time.  Nothing is allocated per step (buffers are made once; the
-neighbour list only re-allocates when it must grow, and sorts when it rebuilds).
+neighbour list only re-allocates when it must grow, and sorts when it rebuilds).  The
+memory-bound per-particle helpers (axpy, copies, checks) are serial on purpose: on 2 cores they
+gain nothing from threads, and every parallel region is a synchronisation point that stalls
+when the machine is loaded; the EOS and the pair loops are parallel.
 """
 from __future__ import annotations
 
@@ -36,7 +42,7 @@ import math
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .eos import eos_all, pack
 from .hydro import hydro_pair_loop, solid_pair_loop, solid_pair_loop_as
@@ -80,70 +86,73 @@ class Module:
 
 
 # ------------------------------------------------------------------------------ numba helpers
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _axpy(out, y0, rate, a):
     """out = y0 + a * rate (flat float64 arrays)."""
-    for k in prange(out.shape[0]):
+    for k in range(out.shape[0]):
         out[k] = y0[k] + a * rate[k]
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _copy(dst, src):
-    for k in prange(dst.shape[0]):
+    for k in range(dst.shape[0]):
         dst[k] = src[k]
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _dh_evolve(h, rho, drho, dim, dh):
-    for i in prange(h.shape[0]):
+    for i in range(h.shape[0]):
         dh[i] = -h[i] * drho[i] / (dim * rho[i])
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _h_from_density(h, m, rho, eta, dim):
-    for i in prange(h.shape[0]):
+    for i in range(h.shape[0]):
         h[i] = eta * (m[i] / rho[i]) ** (1.0 / dim)
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _clip(a, lo, hi):
-    for i in prange(a.shape[0]):
+    for i in range(a.shape[0]):
         if a[i] < lo:
             a[i] = lo
         elif a[i] > hi:
             a[i] = hi
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _zero_rows(a, idx):
-    for k in prange(idx.shape[0]):
+    for k in range(idx.shape[0]):
         for c in range(a.shape[1]):
             a[idx[k], c] = 0.0
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _sigma_from_p_s(P, S, sig):
-    for i in prange(P.shape[0]):
+    for i in range(P.shape[0]):
         for a in range(3):
             for b in range(3):
                 sig[i, a, b] = S[i, a, b]
             sig[i, a, a] -= P[i]
 
 
-@njit(parallel=True, cache=True)
-def _dt_limits(h, cs, maxmu, dv, alpha, beta):
-    """(min_i h/(c + 1.2(alpha c + beta maxmu)), min_i sqrt(h/|a|)) in s."""
+@njit(cache=True)
+def _dt_limits(h, cs, maxmu, dv, rho, drho, alpha, beta):
+    """(min_i h/(c + 1.2(alpha c + beta maxmu)), min_i sqrt(h/|a|), min_i rho/|drho/dt|) in s."""
     n = h.shape[0]
     dtc = np.inf
     dta = np.inf
-    for i in prange(n):
+    dtr = np.inf
+    for i in range(n):
         sig = cs[i] + 1.2 * (alpha * cs[i] + beta * maxmu[i])
         t1 = h[i] / sig if sig > 0.0 else np.inf
         a = math.sqrt(dv[i, 0] ** 2 + dv[i, 1] ** 2 + dv[i, 2] ** 2)
         t2 = math.sqrt(h[i] / a) if a > 0.0 else np.inf
+        t3 = rho[i] / abs(drho[i]) if drho[i] != 0.0 else np.inf
         dtc = min(dtc, t1)
         dta = min(dta, t2)
-    return dtc, dta
+        dtr = min(dtr, t3)
+    return dtc, dta, dtr
 
 
 @njit(cache=True)
@@ -157,10 +166,10 @@ def first_nonfinite(a, ncomp):
     return -1
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _all_finite(a):
     bad = 0
-    for k in prange(a.shape[0]):
+    for k in range(a.shape[0]):
         if not np.isfinite(a[k]):
             bad += 1
     return bad == 0
@@ -186,7 +195,7 @@ class Integrator:
     dp : initial particle spacing (cm) for the artificial stress.
     correction : multiply gradv by the linear-consistency matrix L_i (solid loop only).
     alpha, beta : artificial viscosity (1, 2).
-    courant, accel_courant : C and C_a of the time step (0.3, 0.3).
+    courant, accel_courant, density_courant : C, C_a, C_rho of the time step (0.3, 0.3, 0.1).
     skin : relative Verlet skin of the neighbour list (0.1; 0 = rebuild every evaluation).
     h_mode : "evolve" (dh/dt = (h/dim) div v) or "density" (h = eta_h (m/rho)^(1/dim)).
     eta_h : factor of h_mode="density" (1.2 default); h_min, h_max : clip of h (cm).
@@ -197,7 +206,7 @@ class Integrator:
     """
 
     def __init__(self, p, materials, modules=(), *, solid=None, artificial_stress=False, dp=None,
-                 correction=False, alpha=1.0, beta=2.0, courant=0.3, accel_courant=0.3, skin=0.1,
+                 correction=False, alpha=1.0, beta=2.0, courant=0.3, accel_courant=0.3, density_courant=0.1, skin=0.1,
                  h_mode="evolve", eta_h=1.2, h_min=0.0, h_max=math.inf, dt_max=math.inf,
                  threads=None, serial_below=20000):
         p.validate()
@@ -223,7 +232,7 @@ class Integrator:
         for name, val, lo in (("alpha", alpha, 0.0), ("beta", beta, 0.0)):
             if not (math.isfinite(val) and val >= lo):
                 raise ValueError(f"{name}={val!r} is not allowed; it must be a finite number >= {lo}")
-        for name, val in (("courant", courant), ("accel_courant", accel_courant)):
+        for name, val in (("courant", courant), ("accel_courant", accel_courant), ("density_courant", density_courant)):
             if not (math.isfinite(val) and 0 < val <= 1):
                 raise ValueError(f"{name}={val!r} is not allowed; it must be in (0, 1]")
         if h_mode not in ("evolve", "density"):
@@ -234,6 +243,7 @@ class Integrator:
             raise ValueError(f"dt_max={dt_max!r} is not allowed; it must be > 0")
         self.alpha, self.beta = float(alpha), float(beta)
         self.courant, self.accel_courant = float(courant), float(accel_courant)
+        self.density_courant = float(density_courant)
         self.h_mode, self.eta_h = h_mode, float(eta_h)
         self.h_min, self.h_max, self.dt_max = float(h_min), float(h_max), float(dt_max)
         if threads is not None and not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
@@ -304,9 +314,9 @@ class Integrator:
     def timestep(self) -> float:
         """dt (s) from the current rates (call after :meth:`evaluate`)."""
         p = self.p
-        dtc, dta = _dt_limits(p.h, p.cs, self.maxmu, p.dv, self.alpha, self.beta)
+        dtc, dta, dtr = _dt_limits(p.h, p.cs, self.maxmu, p.dv, p.rho, p.drho, self.alpha, self.beta)
         parts = {"courant": self.courant * dtc, "acceleration": self.accel_courant * dta,
-                 "dt_max": self.dt_max}
+                 "density": self.density_courant * dtr, "dt_max": self.dt_max}
         for mod in self.modules:
             if hasattr(mod, "max_dt"):
                 parts[type(mod).__name__] = float(mod.max_dt(p))

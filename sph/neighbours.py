@@ -208,19 +208,18 @@ def _prefix(counts, start):
     return start[counts.shape[0]]
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def needs_rebuild(x, h, x_build, h_build, skin):
     """True when some particle moved more than skin/2 h_build or h grew beyond (1+skin/2) h_build."""
     n = x.shape[0]
-    bad = 0
-    for i in prange(n):
+    for i in range(n):
         d0 = x[i, 0] - x_build[i, 0]
         d1 = x[i, 1] - x_build[i, 1]
         d2 = x[i, 2] - x_build[i, 2]
         lim = 0.5 * skin * h_build[i]
         if d0 * d0 + d1 * d1 + d2 * d2 > lim * lim or h[i] > (1.0 + 0.5 * skin) * h_build[i]:
-            bad += 1
-    return bad > 0
+            return True
+    return False
 
 
 class NeighbourList:

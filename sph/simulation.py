@@ -23,7 +23,7 @@ from .io import atomic_write_dataset, read_snapshot, write_snapshot
 __all__ = ["Simulation"]
 
 _OPTION_KEYS = ("solid", "artificial_stress", "dp", "correction", "alpha", "beta", "courant",
-                "accel_courant", "skin", "h_mode", "eta_h", "h_min", "h_max", "dt_max", "threads",
+                "accel_courant", "density_courant", "skin", "h_mode", "eta_h", "h_min", "h_max", "dt_max", "threads",
                 "serial_below")
 
 
