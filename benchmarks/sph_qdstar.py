@@ -11,8 +11,10 @@ driver's angle-scaled first guess.
 parallel), with the wall time of each group (sum of its runs' wall times) and the relative
 change of Q_D* against the finest count.
 
-Outputs: campaign files in ``benchmarks/output/sph_qdstar_<mode>/`` (gitignored; rerunning
-resumes) and a markdown table in ``benchmarks/results/sph_qdstar_<mode>.md``.  Timings depend on
+Outputs: campaign files in ``benchmarks/output/sph_qdstar_<mode>/`` and run files in
+``benchmarks/output/sph_qdstar_qdstar/runs/`` shared by both modes, so a convergence study that
+includes the qdstar mode's particle count reuses its runs (gitignored; rerunning resumes), and a
+markdown table in ``benchmarks/results/sph_qdstar_<mode>.md``.  Timings depend on
 the machine's load; the markdown records the load average at the start and the end.
 """
 from __future__ import annotations
@@ -71,6 +73,9 @@ def main(argv=None) -> int:
     c.add_argument("--angle", default="45")
     c.add_argument("--max-runs", type=int, default=8)
     c.add_argument("--t-cap", type=float, default=12.0)
+    for sp in (q, c):
+        sp.add_argument("--runs-dir", default=str(HERE / "output" / "sph_qdstar_qdstar" / "runs"),
+                        help="per-run files, shared by both modes (same settings: runs are reused)")
     args = ap.parse_args(argv)
 
     if args.mode == "qdstar":
@@ -81,7 +86,8 @@ def main(argv=None) -> int:
     outdir.mkdir(parents=True, exist_ok=True)
     load0 = _load()
     t0 = time.perf_counter()
-    res = run_campaign(camp, outdir / "results.nc", executor="dask", log=lambda s: print(s, file=sys.stderr))
+    res = run_campaign(camp, outdir / "results.nc", runs_dir=args.runs_dir, executor="dask",
+                       log=lambda s: print(s, file=sys.stderr))
     wall = time.perf_counter() - t0
     load1 = _load()
     qd = xr.load_dataset(res["qdstar_file"])
