@@ -346,7 +346,7 @@ class _DaskPool:
         else:
             n = n_workers or os.cpu_count() or 1
             self.cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker,
-                                        processes=processes, dashboard_address=None)
+                                        processes=processes, dashboard_address=":0")
             self.client = Client(self.cluster)
         self._ac = as_completed()
         self._keys = {}
