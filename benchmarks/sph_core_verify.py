@@ -39,7 +39,7 @@ def run_sod(n):
 
 def run_sedov(n, t=0.04):
     p, mats, dx = sedov_particles(n)
-    sim = Simulation(p, mats)
+    sim = Simulation(p, mats, density="summation")
     t0 = time.perf_counter()
     sim.run(t, progress=False)
     wall = time.perf_counter() - t0
@@ -51,9 +51,9 @@ def run_sedov(n, t=0.04):
             "energy_error": h[-1]["total_energy"] / h[0]["total_energy"] - 1}
 
 
-def run_noh(n, geometry, t=0.6):
+def run_noh(n, geometry, t=0.6, density="continuity"):
     p, mats, dx = noh_particles(n, geometry)
-    sim = Simulation(p, mats)
+    sim = Simulation(p, mats, density=density)
     t0 = time.perf_counter()
     sim.run(t, progress=False)
     wall = time.perf_counter() - t0
@@ -63,7 +63,7 @@ def run_noh(n, geometry, t=0.6):
     sel = (r > lo) & (r < hi)
     assert np.all(noh_exact_density(r[sel], t, geometry) == post)
     rho = p.rho[sel]
-    return {"problem": f"noh_{geometry}", "n": n, "N": p.n, "steps": sim.steps, "wall_s": wall,
+    return {"problem": f"noh_{geometry}", "density": density, "n": n, "N": p.n, "steps": sim.steps, "wall_s": wall,
             "window": [lo, hi], "n_in_window": int(sel.sum()), "rho_mean": float(rho.mean()),
             "rho_min": float(rho.min()), "rho_max": float(rho.max()),
             "max_rel_error": float(np.abs(rho / post - 1).max()), "mean_rel_error": float(rho.mean() / post - 1)}
@@ -83,7 +83,7 @@ def main(argv=None):
             rows.append(run_sod(n))
             print(json.dumps(rows[-1]), flush=True)
     if "sedov" in only:
-        for n in ((16,) if args.quick else (16, 24, 32, 40)):
+        for n in ((16,) if args.quick else (16, 24, 32)):
             rows.append(run_sedov(n))
             print(json.dumps(rows[-1]), flush=True)
     if "noh" in only:

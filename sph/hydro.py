@@ -34,7 +34,7 @@ from numba import njit, prange
 
 from .kernel import dw_shape, hpow, sigma, w_shape
 
-__all__ = ["hydro_pair_loop", "solid_pair_loop", "solid_pair_loop_as", "ARTIFICIAL_STRESS_N"]
+__all__ = ["hydro_pair_loop", "solid_pair_loop", "solid_pair_loop_as", "density_summation", "ARTIFICIAL_STRESS_N"]
 
 ARTIFICIAL_STRESS_N = 4
 
@@ -399,3 +399,25 @@ def solid_pair_loop_as(order, start, nb, x, v, m, rho, cs, h, sig, Rs, dp, dim, 
         du[i] = -work - asw + 0.5 * av
         maxmu[i] = mm
         _finish_gradv(i, G, M, dim, correct, gradv, L)
+
+
+@njit(parallel=True, cache=True, fastmath={"contract", "arcp", "nsz"})
+def density_summation(order, start, nb, x, m, h, dim, rho):
+    """rho_i = m_i W(0, h_i) + sum_j m_j W(r_ij, hbar_ij)  (g/cm^3), over the neighbour list."""
+    n = order.shape[0]
+    sg = sigma(dim)
+    for k in prange(n):
+        i = order[k]
+        hi = h[i]
+        s = m[i] * sg / hpow(hi, dim)
+        for jj in range(start[k], start[k + 1]):
+            j = nb[jj]
+            d0 = x[i, 0] - x[j, 0]
+            d1 = x[i, 1] - x[j, 1]
+            d2 = x[i, 2] - x[j, 2]
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            hij = 0.5 * (hi + h[j])
+            if r2 >= 4.0 * hij * hij:
+                continue
+            s += m[j] * sg / hpow(hij, dim) * w_shape(math.sqrt(r2) / hij)
+        rho[i] = s

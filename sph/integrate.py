@@ -18,10 +18,11 @@ continuity density must not change by more than 10 % in a step - without it the 
 centre of a Sedov blast, which tends to 0, overshoots to negative values), clipped so that the step lands on the
 requested end time.  Evaluation order (each half step):
 
-    1. EOS: P, cs for every particle (:func:`sph.eos.eos_all`);
-    2. solid runs: sigma_eff = -P I + S (modules may overwrite it in prepare);
-    3. ``module.prepare(p, t)`` for each module;
-    4. neighbour list update (Verlet skin, :class:`sph.neighbours.NeighbourList`);
+    1. neighbour list update (Verlet skin, :class:`sph.neighbours.NeighbourList`);
+       density="summation": rho_i = sum_j m_j W_ij;
+    2. EOS: P, cs for every particle (:func:`sph.eos.eos_all`);
+    3. solid runs: sigma_eff = -P I + S (modules may overwrite it in prepare);
+    4. ``module.prepare(p, t)`` for each module;
     5. pair loop: hydro, solid or solid + artificial stress (separately compiled kernels);
     6. dh/dt = -(h / (dim rho)) drho/dt  (h_mode="evolve", i.e. dh/dt = (h/dim) div v), or
        h = eta (m/rho)^(1/dim) after each update (h_mode="density");
@@ -45,7 +46,7 @@ import numpy as np
 from numba import njit
 
 from .eos import eos_all, pack
-from .hydro import hydro_pair_loop, solid_pair_loop, solid_pair_loop_as
+from .hydro import density_summation, hydro_pair_loop, solid_pair_loop, solid_pair_loop_as
 from .neighbours import NeighbourList
 
 __all__ = ["Integrator", "NonFiniteError", "Module"]
@@ -200,6 +201,9 @@ class Integrator:
     h_mode : "evolve" (dh/dt = (h/dim) div v) or "density" (h = eta_h (m/rho)^(1/dim)).
     eta_h : factor of h_mode="density" (1.2 default); h_min, h_max : clip of h (cm).
     dt_max : upper bound of the step (s).
+    density : "continuity" (default; d rho/dt integrated - right for solids with free surfaces) or
+        "summation" (rho_i = sum_j m_j W_ij each evaluation - for gas dynamics: a particle at the
+        centre of a Sedov blast keeps a positive density).
     threads : numba threads for this integrator's kernels; None = 1 below ``serial_below``
         particles (parallel regions cost more than they save there, badly so on a loaded machine),
         else the caller's current numba.get_num_threads().
@@ -208,7 +212,7 @@ class Integrator:
     def __init__(self, p, materials, modules=(), *, solid=None, artificial_stress=False, dp=None,
                  correction=False, alpha=1.0, beta=2.0, courant=0.3, accel_courant=0.3, density_courant=0.1, skin=0.1,
                  h_mode="evolve", eta_h=1.2, h_min=0.0, h_max=math.inf, dt_max=math.inf,
-                 threads=None, serial_below=20000):
+                 threads=None, serial_below=20000, density="continuity"):
         p.validate()
         self.p = p
         self.materials = list(materials)
@@ -235,6 +239,9 @@ class Integrator:
         for name, val in (("courant", courant), ("accel_courant", accel_courant), ("density_courant", density_courant)):
             if not (math.isfinite(val) and 0 < val <= 1):
                 raise ValueError(f"{name}={val!r} is not allowed; it must be in (0, 1]")
+        if density not in ("continuity", "summation"):
+            raise ValueError(f"density={density!r} is not allowed; use 'continuity' or 'summation'")
+        self.density = density
         if h_mode not in ("evolve", "density"):
             raise ValueError(f"h_mode={h_mode!r} is not allowed; use 'evolve' or 'density'")
         if not (0 <= h_min < h_max):
@@ -256,7 +263,9 @@ class Integrator:
             if hasattr(mod, "setup"):
                 mod.setup(p, self)
         # evolved fields: core first (x before v so that x uses the velocity of the evaluation point)
-        self.evolved = [("x", "v"), ("v", "dv"), ("rho", "drho"), ("u", "du")]
+        self.evolved = [("x", "v"), ("v", "dv"), ("u", "du")]
+        if self.density == "continuity":
+            self.evolved.insert(2, ("rho", "drho"))
         if self.h_mode == "evolve":
             self.evolved.append(("h", "dh"))
         for mod in self.modules:
@@ -282,13 +291,15 @@ class Integrator:
     def evaluate(self, t: float) -> None:
         """Compute all rates of the current state at time t (s)."""
         p = self.p
+        self.nl.update(p.x, p.h)
+        nl = self.nl
+        if self.density == "summation":
+            density_summation(nl.order, nl.start, nl.nb, p.x, p.m, p.h, p.dim, p.rho)
         eos_all(p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs)
         if self.solid:
             _sigma_from_p_s(p.P, p.S, p.sigma_eff)
         for mod in self.modules:
             mod.prepare(p, t)
-        self.nl.update(p.x, p.h)
-        nl = self.nl
         if not self.solid:
             hydro_pair_loop(nl.order, nl.start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.dim,
                             self.alpha, self.beta, p.drho, p.dv, p.du, self.maxmu)

@@ -167,3 +167,23 @@ def test_bad_input_messages():
         Integrator(p, [eos.ideal_gas()])
     with pytest.raises(ValueError, match="dp"):
         Integrator(_blob(50, solid=True), [eos.ideal_gas()], artificial_stress=True)
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_density_summation_on_lattice(dim):
+    from sph.hydro import density_summation
+    k = {1: 64, 2: 32, 3: 16}[dim]
+    g = (np.arange(k) + 0.5) / k
+    grids = np.meshgrid(*([g] * dim), indexing="ij")
+    p = Particles(k ** dim, dim)
+    for d in range(dim):
+        p.x[:, d] = grids[d].ravel()
+    p.m[:] = 2.5 / k ** dim                      # rho0 = 2.5 g/cm^3 in the unit box
+    p.h[:] = 1.2 / k
+    nl = NeighbourList(p.n, dim, skin=0.1)
+    nl.build(p.x, p.h)
+    density_summation(nl.order, nl.start, nl.nb, p.x, p.m, p.h, dim, p.rho)
+    inner = np.all((p.x[:, :dim] > 0.2) & (p.x[:, :dim] < 0.8), axis=1)
+    assert np.abs(p.rho[inner] / 2.5 - 1).max() < 0.01      # cubic spline, h = 1.2 dx
+    edge = np.all(p.x[:, :dim] < 1.0 / k, axis=1)
+    assert np.all(p.rho[edge] < 0.8 * 2.5)                  # the known free-surface deficit

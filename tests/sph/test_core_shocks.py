@@ -44,13 +44,15 @@ def test_noh_planar_post_shock_density():
 
 
 def test_sedov_small_3d_shock_radius_and_energy():
-    """16^3 particles (CI size): shock radius within 5 %, energy to 0.5 %."""
+    """16^3 particles (CI size): shock radius within 5 %, energy to 0.5 %.  Summation density, as
+    in benchmarks/sph_core_verify.py (at 32^3 the continuity density of the central particles
+    runs to zero and the run stalls)."""
     p, mats, dx = sedov_particles(16)
     t = 0.04
-    sim = Simulation(p, mats)
+    sim = Simulation(p, mats, density="summation")
     sim.run(t, progress=False)
     R_ex = sedov_xi0(5 / 3) * t ** 0.4
     R = sedov_shock_radius(p.x, p.v, p.m, t)
     h = sim.history
-    assert abs(h[-1]["total_energy"] / h[0]["total_energy"] - 1) < 5e-3    # measured 7.9e-4
-    assert abs(R / R_ex - 1) < 0.05, (R, R_ex)                              # measured 0.4 %
+    assert abs(h[-1]["total_energy"] / h[0]["total_energy"] - 1) < 5e-3    # measured 8.1e-4
+    assert abs(R / R_ex - 1) < 0.05, (R, R_ex)                              # measured -2.9 %
