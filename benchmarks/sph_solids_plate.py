@@ -1,6 +1,6 @@
 """Oscillating plate (Gray et al. 2001): our solver against PySPH 1.0b2 at the same resolution.
 
-    python -m benchmarks.sph_solids_plate [--ny 11] [--periods 2] [--threads 1]
+    python -m benchmarks.sph_solids_plate [--ny 5 6 7 11] [--periods 2] [--threads 1]
                                           [--pysph /tmp/pysph-venv/bin/python] [--no-pysph]
 
 Ours: ``sph.testproblems.solid_problems.oscillating_plate(ny)`` (dx = H/(ny-1); ny = 11 is
@@ -63,15 +63,15 @@ def ours(ny, periods, courant=0.3, correction=True):
     y0 = p.x[info["tip"], 1]
     ts, ys, es = [0.0], [0.0], [e0]
     t, n = 0.0, 0
-    w0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     while t < t_end:
         t += integ.step(t, t_end)
         n += 1
         if n % 10 == 0:
             ts.append(t); ys.append(p.x[info["tip"], 1] - y0); es.append(energy())
-    wall = time.perf_counter() - w0
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     Tm, zc = crossing_period(ts, ys)
-    return dict(code="ours", n=p.n, n_clamped=int(p.fixed.sum()), ny=ny, steps=n, wall=wall,
+    return dict(code="ours", n=p.n, n_clamped=int(p.fixed.sum()), ny=ny, steps=n, wall=wall, cpu=cpu,
                 period=Tm, period_error=Tm / T - 1, energy_drift=(max(es) - min(es)) / e0,
                 crossings=zc.tolist(), courant=courant, correction=correction, threads=numba.get_num_threads())
 
@@ -90,9 +90,10 @@ def theirs(python, periods):
                   "OscillatingPlate().run()")
         cmd = [python, "-c", runner, "--tf", f"{periods * T:.6f}", "--pfreq", "100", "-d", d, "-q"]
         env = dict(os.environ, OMP_NUM_THREADS="1")
-        w0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), os.times()
         r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=d)
-        wall = time.perf_counter() - w0
+        wall, c1 = time.perf_counter() - w0, os.times()
+        cpu = (c1.children_user - c0.children_user) + (c1.children_system - c0.children_system)
         if r.returncode != 0:
             return dict(code="pysph", version=version, error=r.stderr.strip()[-2000:], cmd=" ".join(cmd))
         tip = subprocess.run([python, "-c", _PYSPH_TIP, d], capture_output=True, text=True, cwd=d)
@@ -103,25 +104,28 @@ def theirs(python, periods):
     Tm, zc = crossing_period(data["t"], y - y[0])
     return dict(code="pysph", version=version, n=data["n_plate"] + (data["n_wall"] or 0),
                 n_plate=data["n_plate"], n_wall=data["n_wall"], steps=int(round(periods * T / 1e-5)),
-                wall=wall, period=Tm, period_error=Tm / T - 1, crossings=zc.tolist(),
+                wall=wall, cpu=cpu, period=Tm, period_error=Tm / T - 1, crossings=zc.tolist(),
                 note="wall time of the whole PySPH process (start-up ~3 s; generated code cached from an earlier run)")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ny", type=int, default=11)
+    ap.add_argument("--ny", type=int, nargs="+", default=[11],
+                    help="rows across the plate (several: a resolution study; 11 = PySPH's dx)")
     ap.add_argument("--periods", type=float, default=2.0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--courant", type=float, default=0.45)
     ap.add_argument("--pysph", default="/tmp/pysph-venv/bin/python")
     ap.add_argument("--no-pysph", action="store_true")
     a = ap.parse_args(argv)
-    if a.ny < 3 or not a.periods > 0 or a.threads < 1:
+    if min(a.ny) < 3 or not a.periods > 0 or a.threads < 1:
         print("error: need --ny >= 3, --periods > 0, --threads >= 1", file=sys.stderr)
         return 2
     numba.set_num_threads(min(a.threads, numba.config.NUMBA_NUM_THREADS))
-    res = [ours(a.ny, a.periods, a.courant)]
-    print(json.dumps(res[-1]), flush=True)
+    res = []
+    for ny in a.ny:
+        res.append(ours(ny, a.periods, a.courant))
+        print(json.dumps(res[-1]), flush=True)
     if not a.no_pysph:
         res.append(theirs(a.pysph, a.periods))
         print(json.dumps(res[-1]), flush=True)
@@ -129,19 +133,20 @@ def main(argv=None):
     write_atomic(OUTPUT / "sph_solids_plate.json", json.dumps(res, indent=1))
     T = plate_thin_period()
     lines = [f"## Oscillating plate, {a.periods:g} periods (thin-plate T = {T:.4f} s)", "",
-             "`python -m benchmarks.sph_solids_plate` - PySPH's own example vs ours at dx = 0.2 cm.", "",
-             "| code | particles | steps | wall (s) | period (s) | period error | energy drift |",
-             "|---|---|---|---|---|---|---|"]
+             f"`python -m benchmarks.sph_solids_plate {' '.join(sys.argv[1:] if argv is None else argv)}` - "
+             f"ours ({numba.get_num_threads()} thread(s), Courant {a.courant:g}) and PySPH's own example "
+             "(single-threaded, fixed dt = 1e-5 s, 11 rows = dx 0.2 cm), same process environment.", "",
+             "| code | rows across H | particles | steps | wall (s) | CPU (s) | period (s) | period error | energy drift |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in res:
         if "error" in r:
-            lines.append(f"| {r['code']} | - | - | - | - | failed: {r['error'][:200]!r} | - |")
+            lines.append(f"| {r['code']} | - | - | - | - | - | - | failed: {r['error'][:200]!r} | - |")
             continue
-        npart = f"{r['n']} ({r.get('n_clamped', r.get('n_wall'))} {'clamped' if r['code'] == 'ours' else 'wall'})"
-        lines.append(f"| {r['code']} {r.get('version', '')} | {npart} | {r['steps']} | {r['wall']:.1f} | "
-                     f"{r['period']:.4f} | {r['period_error']:+.2%} | "
-                     f"{r['energy_drift']:.2e} |" if 'energy_drift' in r else
-                     f"| {r['code']} {r.get('version', '')} | {npart} | {r['steps']} | {r['wall']:.1f} | "
-                     f"{r['period']:.4f} | {r['period_error']:+.2%} | - |")
+        rows = r["ny"] if r["code"] == "ours" else 11
+        extra = f"{r['n_clamped']} clamped" if r["code"] == "ours" else f"{r['n_wall']} wall"
+        drift = f"{r['energy_drift']:.2e}" if "energy_drift" in r else "-"
+        lines.append(f"| {r['code']} {r.get('version', '')} | {rows} | {r['n']} ({extra}) | {r['steps']} | "
+                     f"{r['wall']:.1f} | {r['cpu']:.1f} | {r['period']:.4f} | {r['period_error']:+.2%} | {drift} |")
     update_section("plate", "\n".join(lines))
     return 0
 
