@@ -63,7 +63,10 @@ def run_noh(n, geometry, t=0.6, density="continuity"):
     sel = (r > lo) & (r < hi)
     assert np.all(noh_exact_density(r[sel], t, geometry) == post)
     rho = p.rho[sel]
-    return {"problem": f"noh_{geometry}", "density": density, "n": n, "N": p.n, "steps": sim.steps, "wall_s": wall,
+    edges = np.linspace(0.0, 0.3, 16)
+    idx = np.digitize(r, edges) - 1
+    prof = [float(p.rho[idx == k].mean()) if np.any(idx == k) else None for k in range(15)]
+    return {"profile_r": (0.5 * (edges[1:] + edges[:-1])).tolist(), "profile_rho": prof,"problem": f"noh_{geometry}", "density": density, "n": n, "N": p.n, "steps": sim.steps, "wall_s": wall,
             "window": [lo, hi], "n_in_window": int(sel.sum()), "rho_mean": float(rho.mean()),
             "rho_min": float(rho.min()), "rho_max": float(rho.max()),
             "max_rel_error": float(np.abs(rho / post - 1).max()), "mean_rel_error": float(rho.mean() / post - 1)}

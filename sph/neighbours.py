@@ -5,14 +5,19 @@ of the symmetrised kernel W(r, hbar), hbar = (h_i + h_j)/2.  The relation is sym
 loops that sum over the list of i alone (gather, no write to j) are pairwise conservative.
 
 Algorithm (Benz & Asphaug's "linked list in rank space"):
-  1. cells of side  c = 2 h_max (1 + skin)  over the used dimensions; every particle gets an int64
+  1. cells of side  c = 2 h_max (1 + skin) / q over the used dimensions (q = ``cells_per_radius``,
+     default 1; q = 2 scans 15.6 instead of 27 search-radius^3 but was measured 1.3x slower at
+     1e5 particles: more binary searches, shorter runs); every particle gets an int64
      cell key (lexicographic in the cell indices);
   2. the particles are sorted by key (``order``: rank -> particle index);
-  3. the occupied cells are the runs of equal keys; for each occupied cell the 3^dim neighbouring
-     cells are found by binary search in the sorted list of occupied keys (memory O(N) whatever
+  3. the occupied cells are the runs of equal keys; for each occupied cell the neighbouring
+     cells are found by binary search in the sorted list of occupied keys (one search per
+     column of cells, which is a contiguous run of ranks) (memory O(N) whatever
      the extent of the particle cloud: ejecta may fly far away);
-  4. two passes over cells (parallel): count, then fill a CSR list ``start[k]..start[k+1]``
-     of the neighbours of the particle of rank k, with the buffer reused between builds.
+  4. a pass over cells (parallel) counts the neighbours of each particle and stores them in a
+     scratch table, which is compacted into a CSR list ``start[k]..start[k+1]`` of the
+     neighbours of the particle of rank k (buffers reused between builds; the first build, or
+     one that overflows the scratch width, counts first and fills in a second pass).
 A pair is stored when r < (h_i + h_j)(1 + skin).  The list stays valid (it contains every pair
 with r < h_i + h_j) as long as every particle has moved less than skin/2 h_i(build) and no h_i
 has grown by more than a factor 1 + skin/2 since the build; :meth:`NeighbourList.update` checks
@@ -29,19 +34,20 @@ _MAXKEY = 2 ** 62
 
 
 @njit(cache=True)
-def build_cells(x, h, dim, skin, keys, order, cell_key, cell_start, geom):
+def build_cells(x, h, dim, skin, keys, order, cell_key, cell_start, geom, q=1):
     """Sort particles into cells.
 
     Inputs: x (N,3) cm, h (N,) cm, dim, skin.  Outputs written in place: keys (N,) int64 (sorted by
     rank on return), order (N,) int64 rank -> particle, cell_key/cell_start (N+1,) int64, geom (8,)
-    f8 = [cell size, xmin0, xmin1, xmin2, n0, n1, n2, unused].  Returns the number of occupied cells.
+    f8 = [cell size, xmin0, xmin1, xmin2, n0, n1, n2, q]: cells of side 2 h_max (1 + skin) / q, so
+    that the neighbours lie within q cells in each direction.  Returns the number of occupied cells.
     """
     n = x.shape[0]
     hmax = 0.0
     for i in range(n):
         if h[i] > hmax:
             hmax = h[i]
-    c = 2.0 * hmax * (1.0 + skin)
+    c = 2.0 * hmax * (1.0 + skin) / q
     lo = np.empty(3)
     hi = np.empty(3)
     for d in range(3):
@@ -93,12 +99,12 @@ def build_cells(x, h, dim, skin, keys, order, cell_key, cell_start, geom):
     for d in range(3):
         geom[1 + d] = lo[d]
         geom[4 + d] = ncell[d]
+    geom[7] = q
     return nc
 
 
 @njit(cache=True, inline="always")
-def _find_cell(cell_key, nc, key):
-    """Index of ``key`` in the sorted cell_key[:nc], or -1."""
+def _lower_bound(cell_key, nc, key):
     lo = 0
     hi = nc
     while lo < hi:
@@ -107,50 +113,77 @@ def _find_cell(cell_key, nc, key):
             lo = mid + 1
         else:
             hi = mid
-    if lo < nc and cell_key[lo] == key:
-        return lo
-    return -1
+    return lo
 
 
 @njit(cache=True, inline="always")
-def _neighbour_cells(c, cell_key, nc, geom, dim, out):
-    """Fill out[:m] with the indices of the occupied cells adjacent to cell c (incl. c); return m."""
+def _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re):
+    """Rank ranges [rs[.], re[.]) of the particles in the cells within q cells of cell c.
+
+    Cells differing only in the last used index are consecutive keys, hence one binary search and
+    one contiguous run of ranks per (a, b) column: 1, 2q+1 or (2q+1)^2 ranges in 1-, 2-, 3-D."""
+    n0 = np.int64(geom[4])
     n1 = np.int64(geom[5])
     n2 = np.int64(geom[6])
-    n0 = np.int64(geom[4])
+    q = np.int64(geom[7])
     key = cell_key[c]
     k2 = key % n2
     k1 = (key // n2) % n1
     k0 = key // (n1 * n2)
-    r1 = 1 if dim >= 2 else 0
-    r2 = 1 if dim >= 3 else 0
     m = 0
-    for a in range(-1, 2):
+    if dim == 1:
+        lo = k0 - q if k0 >= q else 0
+        hi = k0 + q if k0 + q < n0 else n0 - 1
+        f = _lower_bound(cell_key, nc, lo)
+        g = _lower_bound(cell_key, nc, hi + 1)
+        rs[0] = cell_start[f]
+        re[0] = cell_start[g]
+        return 1
+    if dim == 2:
+        for a in range(-q, q + 1):
+            i0 = k0 + a
+            if i0 < 0 or i0 >= n0:
+                continue
+            lo = k1 - q if k1 >= q else 0
+            hi = k1 + q if k1 + q < n1 else n1 - 1
+            f = _lower_bound(cell_key, nc, i0 * n1 + lo)
+            g = _lower_bound(cell_key, nc, i0 * n1 + hi + 1)
+            if g > f:
+                rs[m] = cell_start[f]
+                re[m] = cell_start[g]
+                m += 1
+        return m
+    for a in range(-q, q + 1):
         i0 = k0 + a
         if i0 < 0 or i0 >= n0:
             continue
-        for b in range(-r1, r1 + 1):
+        for b in range(-q, q + 1):
             i1 = k1 + b
             if i1 < 0 or i1 >= n1:
                 continue
-            for e in range(-r2, r2 + 1):
-                i2 = k2 + e
-                if i2 < 0 or i2 >= n2:
-                    continue
-                f = _find_cell(cell_key, nc, (i0 * n1 + i1) * n2 + i2)
-                if f >= 0:
-                    out[m] = f
-                    m += 1
+            base = (i0 * n1 + i1) * n2
+            lo = k2 - q if k2 >= q else 0
+            hi = k2 + q if k2 + q < n2 else n2 - 1
+            f = _lower_bound(cell_key, nc, base + lo)
+            g = _lower_bound(cell_key, nc, base + hi + 1)
+            if g > f:
+                rs[m] = cell_start[f]
+                re[m] = cell_start[g]
+                m += 1
     return m
 
 
 @njit(parallel=True, cache=True)
-def count_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, counts):
-    """counts[k] = number of neighbours of the particle of rank k (r < (h_i+h_j)(1+skin))."""
+def count_fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, counts, tmp):
+    """One pass: counts[k] = number of neighbours of rank k; the first tmp.shape[1] of them are
+    written to tmp[k, :] (the caller falls back to count + fill when some count exceeds it)."""
     f2 = (1.0 + skin) ** 2
+    cap = tmp.shape[1]
     for c in prange(nc):
-        cells = np.empty(27, dtype=np.int64)
-        m = _neighbour_cells(c, cell_key, nc, geom, dim, cells)
+        nq = 2 * np.int64(geom[7]) + 1
+        rs = np.empty(nq * nq, dtype=np.int64)
+        re = np.empty(nq * nq, dtype=np.int64)
+        m = _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re)
         for k in range(cell_start[c], cell_start[c + 1]):
             i = order[k]
             xi0 = x[i, 0]
@@ -158,9 +191,47 @@ def count_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, counts):
             xi2 = x[i, 2]
             hi = h[i]
             cnt = 0
-            for a in range(m):
-                cc = cells[a]
-                for kk in range(cell_start[cc], cell_start[cc + 1]):
+            for q in range(m):
+                for kk in range(rs[q], re[q]):
+                    j = order[kk]
+                    d0 = xi0 - x[j, 0]
+                    d1 = xi1 - x[j, 1]
+                    d2 = xi2 - x[j, 2]
+                    r2 = d0 * d0 + d1 * d1 + d2 * d2
+                    s = hi + h[j]
+                    if r2 < s * s * f2 and j != i:
+                        if cnt < cap:
+                            tmp[k, cnt] = j
+                        cnt += 1
+            counts[k] = cnt
+
+
+@njit(parallel=True, cache=True)
+def _compact(counts, start, tmp, nb):
+    for k in prange(counts.shape[0]):
+        s = start[k]
+        for q in range(counts[k]):
+            nb[s + q] = tmp[k, q]
+
+
+@njit(parallel=True, cache=True)
+def count_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, counts):
+    """counts[k] = number of neighbours of the particle of rank k (r < (h_i+h_j)(1+skin))."""
+    f2 = (1.0 + skin) ** 2
+    for c in prange(nc):
+        nq = 2 * np.int64(geom[7]) + 1
+        rs = np.empty(nq * nq, dtype=np.int64)
+        re = np.empty(nq * nq, dtype=np.int64)
+        m = _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re)
+        for k in range(cell_start[c], cell_start[c + 1]):
+            i = order[k]
+            xi0 = x[i, 0]
+            xi1 = x[i, 1]
+            xi2 = x[i, 2]
+            hi = h[i]
+            cnt = 0
+            for q in range(m):
+                for kk in range(rs[q], re[q]):
                     j = order[kk]
                     d0 = xi0 - x[j, 0]
                     d1 = xi1 - x[j, 1]
@@ -177,8 +248,10 @@ def fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, start, nb
     """Write the neighbour indices of rank k into nb[start[k]:start[k+1]] (same test as count)."""
     f2 = (1.0 + skin) ** 2
     for c in prange(nc):
-        cells = np.empty(27, dtype=np.int64)
-        m = _neighbour_cells(c, cell_key, nc, geom, dim, cells)
+        nq = 2 * np.int64(geom[7]) + 1
+        rs = np.empty(nq * nq, dtype=np.int64)
+        re = np.empty(nq * nq, dtype=np.int64)
+        m = _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re)
         for k in range(cell_start[c], cell_start[c + 1]):
             i = order[k]
             xi0 = x[i, 0]
@@ -186,9 +259,8 @@ def fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, start, nb
             xi2 = x[i, 2]
             hi = h[i]
             p = start[k]
-            for a in range(m):
-                cc = cells[a]
-                for kk in range(cell_start[cc], cell_start[cc + 1]):
+            for q in range(m):
+                for kk in range(rs[q], re[q]):
                     j = order[kk]
                     d0 = xi0 - x[j, 0]
                     d1 = xi1 - x[j, 1]
@@ -227,10 +299,12 @@ class NeighbourList:
 
     Attributes after :meth:`build`: ``order`` (N,) int64 rank -> particle, ``start`` (N+1,) int64,
     ``nb`` (capacity,) int32 neighbour particle indices (CSR in rank order), ``n_pairs`` (ordered
-    pairs stored), ``n_builds``.  ``skin`` is the relative Verlet skin (>= 0).
+    pairs stored), ``n_builds``.  ``skin`` is the relative Verlet skin (>= 0).  ``single_pass``
+    (default) keeps an (N, cap) int32 scratch table so that later builds visit the cells once.
     """
 
-    def __init__(self, n: int, dim: int, skin: float = 0.1, capacity_per_particle: int = 64):
+    def __init__(self, n: int, dim: int, skin: float = 0.1, capacity_per_particle: int = 64,
+                 single_pass: bool = True, cells_per_radius: int = 1):
         if dim not in (1, 2, 3):
             raise ValueError(f"dim={dim!r} is not allowed; dim must be 1, 2 or 3")
         if not (skin >= 0.0 and np.isfinite(skin)):
@@ -249,18 +323,37 @@ class NeighbourList:
         self.n_pairs = 0
         self.n_builds = 0
         self.valid = False
+        self.single_pass = bool(single_pass)
+        if cells_per_radius not in (1, 2, 3):
+            raise ValueError(f"cells_per_radius={cells_per_radius!r} is not allowed; use 1, 2 or 3")
+        self.cells_per_radius = int(cells_per_radius)
+        self.tmp = None
 
     def build(self, x, h) -> None:
-        """Build the list for positions x (N,3) cm and smoothing lengths h (N,) cm."""
+        """Build the list for positions x (N,3) cm and smoothing lengths h (N,) cm.
+
+        One pass over the cells (count and store up to ``cap`` neighbours per particle in a
+        scratch table, then compact into CSR); ``cap`` adapts to 1.25 x the largest count seen,
+        and a build that overflows it redoes the fill with an exact count + fill."""
         nc = build_cells(x, h, self.dim, self.skin, self.keys, self.order, self.cell_key,
-                         self.cell_start, self.geom)
-        count_pairs(x, h, self.dim, self.skin, self.order, self.cell_key, self.cell_start, nc,
-                    self.geom, self.counts)
+                         self.cell_start, self.geom, self.cells_per_radius)
+        if self.tmp is not None:
+            count_fill_pairs(x, h, self.dim, self.skin, self.order, self.cell_key, self.cell_start, nc,
+                             self.geom, self.counts, self.tmp)
+        else:
+            count_pairs(x, h, self.dim, self.skin, self.order, self.cell_key, self.cell_start, nc,
+                        self.geom, self.counts)
         tot = _prefix(self.counts, self.start)
         if tot > self.nb.shape[0]:
             self.nb = np.zeros(int(tot * 1.25) + 16, np.int32)
-        fill_pairs(x, h, self.dim, self.skin, self.order, self.cell_key, self.cell_start, nc,
-                   self.geom, self.start, self.nb)
+        cmax = int(self.counts.max()) if self.n else 0
+        if self.tmp is not None and cmax <= self.tmp.shape[1]:
+            _compact(self.counts, self.start, self.tmp, self.nb)
+        else:
+            fill_pairs(x, h, self.dim, self.skin, self.order, self.cell_key, self.cell_start, nc,
+                       self.geom, self.start, self.nb)
+            if self.single_pass:
+                self.tmp = np.zeros((self.n, int(1.25 * cmax) + 8), np.int32)
         self.x_build[:] = x
         self.h_build[:] = h
         self.n_pairs = int(tot)

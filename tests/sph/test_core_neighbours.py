@@ -48,8 +48,17 @@ def test_neighbours_equal_kdtree(dim, kind, skin):
     i, j = nl.pairs()
     got = set(zip(i.tolist(), j.tolist()))
     assert len(got) == nl.n_pairs                    # no duplicates
-    assert got == _kdtree_pairs(x, h, 1.0 + skin)
+    ref = _kdtree_pairs(x, h, 1.0 + skin)
+    assert got == ref
     assert nl.n_pairs > {1: 3, 2: 10, 3: 30}[dim] * len(x)   # a realistic neighbour count
+    # second build: the single-pass path (scratch table), also after the particles moved
+    x2 = x.copy()
+    x2[:, :dim] += 0.3 * h.mean() * rng.normal(size=(len(x), dim))
+    for xx, want in ((x, ref), (x2, _kdtree_pairs(x2, h, 1.0 + skin))):
+        nl.build(xx, h)
+        assert nl.tmp is not None
+        i, j = nl.pairs()
+        assert set(zip(i.tolist(), j.tolist())) == want and nl.n_pairs == len(want)
 
 
 def test_skin_keeps_list_valid_until_rebuild():
