@@ -3,7 +3,7 @@ against resolution and wall time; Noh planar and spherical post-shock density.
 
     python -m benchmarks.sph_core_verify [--quick]
 
-Writes benchmarks/output/sph_core_verify.json, sph_core_verify.png (error against wall time and
+Writes benchmarks/output/sph_core_verify_<problems>.json, sph_core_verify.png (error against wall time and
 resolution) and prints a markdown table (copied into benchmarks/results/sph_core.md by hand).
 Pass/fail lines restate the issue's bounds: Sedov >= 32^3 within 5 % and energy to 0.5 %, Noh
 within 10 % of 4 (planar) and 64 (spherical) away from the wall-heating zone.
@@ -75,9 +75,10 @@ def run_noh(n, geometry, t=0.6, density="continuity"):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes (smoke test)")
-    ap.add_argument("--only", nargs="*", default=None, help="sod sedov noh")
+    ap.add_argument("--only", nargs="*", default=None, help="any of: sod sedov noh_planar noh_spherical")
+    ap.add_argument("--noh-spherical-n", type=int, default=50, help="lattice points across the sphere")
     args = ap.parse_args(argv)
-    only = set(args.only or ["sod", "sedov", "noh"])
+    only = set(args.only or ["sod", "sedov", "noh_planar", "noh_spherical"])
     OUT.mkdir(exist_ok=True)
     rows = []
     load0 = os.getloadavg()
@@ -89,12 +90,15 @@ def main(argv=None):
         for n in ((16,) if args.quick else (16, 24, 32)):
             rows.append(run_sedov(n))
             print(json.dumps(rows[-1]), flush=True)
-    if "noh" in only:
-        rows.append(run_noh(100 if args.quick else 400, "planar"))
+    if "noh_planar" in only:
+        for n in ((100,) if args.quick else (200, 400)):
+            rows.append(run_noh(n, "planar"))
+            print(json.dumps(rows[-1]), flush=True)
+    if "noh_spherical" in only:
+        rows.append(run_noh(24 if args.quick else args.noh_spherical_n, "spherical"))
         print(json.dumps(rows[-1]), flush=True)
-        rows.append(run_noh(24 if args.quick else 50, "spherical"))
-        print(json.dumps(rows[-1]), flush=True)
-    (OUT / "sph_core_verify.json").write_text(json.dumps({"load_average": [load0, os.getloadavg()],
+    tag = "_".join(sorted(only))
+    (OUT / f"sph_core_verify_{tag}.json").write_text(json.dumps({"load_average": [load0, os.getloadavg()],
                                                           "rows": rows}, indent=1))
     import matplotlib
     matplotlib.use("Agg")
@@ -114,7 +118,8 @@ def main(argv=None):
         a.legend()
     fig.suptitle("sph core: error against resolution and wall time (2 shared cores)")
     fig.tight_layout()
-    fig.savefig(OUT / "sph_core_verify.png", dpi=120)
+    if sod or sed:
+        fig.savefig(OUT / "sph_core_verify.png", dpi=120)
     print("\n| problem | n | N | steps | wall (s) | error | energy error | pass |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:

@@ -142,8 +142,8 @@ class Simulation:
         bar = None
         if progress:
             from tqdm import tqdm
-            bar = tqdm(total=t_end - self.t, unit="s(sim)", dynamic_ncols=True, leave=False,
-                       bar_format="{l_bar}{bar}| t={postfix} [{elapsed}<{remaining}]")
+            bar = tqdm(total=t_end - self.t, dynamic_ncols=True, leave=False,
+                       bar_format="{desc} {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]")
         steps0 = self.steps
         try:
             while self.t < t_end:
@@ -155,8 +155,9 @@ class Simulation:
                 if bar is not None:
                     bar.update(t_new - self.t)
                     el = time.perf_counter() - wall0
-                    bar.set_postfix_str(f"{t_new:.4g} s, {self.steps - steps0 + 1} steps, "
-                                        f"{(self.steps - steps0 + 1) / max(el, 1e-9):.3g} steps/s, dt={dt:.3g}")
+                    bar.set_description_str(f"t={t_new:.4g} s, {self.steps - steps0 + 1} steps, "
+                                            f"{(self.steps - steps0 + 1) / max(el, 1e-9):.3g} steps/s, dt={dt:.3g} s",
+                                            refresh=False)
                 self.t = t_new
                 self.steps += 1
                 stop = bool(callback(self)) if callback is not None else False
