@@ -25,14 +25,14 @@ from sph.testproblems import (noh_exact_density, noh_particles, sedov_particles,
 OUT = Path(__file__).resolve().parent / "output"
 
 
-def run_sod(n):
+def run_sod(n, density="summation"):
     p, mats = sod_particles(n)
-    sim = Simulation(p, mats)
+    sim = Simulation(p, mats, density=density)
     t0 = time.perf_counter()
     sim.run(0.2, progress=False)
     wall = time.perf_counter() - t0
     h = sim.history
-    return {"problem": "sod", "n": n, "N": p.n, "steps": sim.steps, "wall_s": wall,
+    return {"problem": "sod", "density": density, "n": n, "N": p.n, "steps": sim.steps, "wall_s": wall,
             "L1_density": sod_l1(p.x[:, 0], p.rho, 0.2),
             "energy_error": h[-1]["total_energy"] / h[0]["total_energy"] - 1}
 
@@ -46,7 +46,7 @@ def run_sedov(n, t=0.04):
     R_ex = sedov_xi0(5 / 3) * t ** 0.4
     R = sedov_shock_radius(p.x, p.v, p.m, t)
     h = sim.history
-    return {"problem": "sedov", "n": n, "N": p.n, "steps": sim.steps, "wall_s": wall, "R": R, "R_exact": R_ex,
+    return {"problem": "sedov", "density": "summation", "n": n, "N": p.n, "steps": sim.steps, "wall_s": wall, "R": R, "R_exact": R_ex,
             "radius_error": R / R_ex - 1, "R_density_method": sedov_shock_radius(p.x, None, p.rho, t, method="density"),
             "energy_error": h[-1]["total_energy"] / h[0]["total_energy"] - 1}
 
@@ -83,17 +83,19 @@ def main(argv=None):
     rows = []
     load0 = os.getloadavg()
     if "sod" in only:
-        for n in ((100, 200) if args.quick else (100, 200, 400, 800, 1600)):
-            rows.append(run_sod(n))
-            print(json.dumps(rows[-1]), flush=True)
+        for density in ("summation", "continuity"):
+            for n in ((100, 200) if args.quick else (100, 200, 400, 800, 1600)):
+                rows.append(run_sod(n, density))
+                print(json.dumps(rows[-1]), flush=True)
     if "sedov" in only:
         for n in ((16,) if args.quick else (16, 24, 32)):
             rows.append(run_sedov(n))
             print(json.dumps(rows[-1]), flush=True)
     if "noh_planar" in only:
-        for n in ((100,) if args.quick else (200, 400)):
-            rows.append(run_noh(n, "planar"))
-            print(json.dumps(rows[-1]), flush=True)
+        for density in ("summation", "continuity"):
+            for n in ((100,) if args.quick else (200, 400)):
+                rows.append(run_noh(n, "planar", density=density))
+                print(json.dumps(rows[-1]), flush=True)
     if "noh_spherical" in only:
         rows.append(run_noh(24 if args.quick else args.noh_spherical_n, "spherical"))
         print(json.dumps(rows[-1]), flush=True)
@@ -107,8 +109,10 @@ def main(argv=None):
     sod = [r for r in rows if r["problem"] == "sod"]
     sed = [r for r in rows if r["problem"] == "sedov"]
     for a, key in ((ax[0], "n"), (ax[1], "wall_s")):
-        if sod:
-            a.loglog([r[key] for r in sod], [r["L1_density"] for r in sod], "o-", label="Sod L1(rho)")
+        for dens, mk in (("summation", "o-"), ("continuity", "o--")):
+            ss = [r for r in sod if r["density"] == dens]
+            if ss:
+                a.loglog([r[key] for r in ss], [r["L1_density"] for r in ss], mk, label=f"Sod L1(rho), {dens}")
         if sed:
             a.loglog([r[key] for r in sed], [max(abs(r["radius_error"]), 1e-4) for r in sed], "s-",
                      label="Sedov |R/R_exact - 1|")
@@ -120,8 +124,8 @@ def main(argv=None):
     fig.tight_layout()
     if sod or sed:
         fig.savefig(OUT / "sph_core_verify.png", dpi=120)
-    print("\n| problem | n | N | steps | wall (s) | error | energy error | pass |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\n| problem | density | n | N | steps | wall (s) | error | energy error | pass |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if r["problem"] == "sod":
             err, ok = f"L1 = {r['L1_density']:.4f}", "-"
@@ -132,7 +136,7 @@ def main(argv=None):
             err = f"rho in {r['window']}: mean {r['rho_mean']:.3g}, max rel err {r['max_rel_error']:.3f}"
             ok = "yes" if r["max_rel_error"] < 0.10 else "no"
         ee = f"{r['energy_error']:+.2e}" if "energy_error" in r else ""
-        print(f"| {r['problem']} | {r['n']} | {r['N']} | {r['steps']} | {r['wall_s']:.1f} | {err} | {ee} | {ok} |")
+        print(f"| {r['problem']} | {r['density']} | {r['n']} | {r['N']} | {r['steps']} | {r['wall_s']:.1f} | {err} | {ee} | {ok} |")
     print(f"\nload average {load0[0]:.1f} -> {os.getloadavg()[0]:.1f} (2 cores shared with other jobs)")
 
 

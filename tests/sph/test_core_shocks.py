@@ -15,24 +15,29 @@ def test_sedov_xi0_from_energy_integral():
 
 
 def test_sod_l1_decreases_with_resolution():
+    """Summation density (the gas-dynamics choice; continuity density gives 0.038, 0.029, 0.020,
+    see benchmarks/results/sph_core.md)."""
     l1 = []
     for n in (100, 200, 400):
         p, mats = sod_particles(n)
-        sim = Simulation(p, mats)
+        sim = Simulation(p, mats, density="summation")
         sim.run(0.2, progress=False)
         l1.append(sod_l1(p.x[:, 0], p.rho, 0.2))
         h = sim.history
         assert abs(h[-1]["momentum"][0] - h[0]["momentum"][0]) < 1e-14
         assert abs(h[-1]["total_energy"] / h[0]["total_energy"] - 1) < 5e-5
-    # measured 0.0379, 0.0291, 0.0196
+    # measured 0.0174, 0.0117, 0.0068
     assert l1[0] > l1[1] > l1[2]
-    assert l1[2] < 0.025 and l1[0] / l1[2] > 1.5
+    assert l1[2] < 0.01 and l1[0] / l1[2] > 2.0
 
 
 def test_noh_planar_post_shock_density():
+    """Summation density: measured 3.978 (-0.5 %).  With continuity density the plateau sits at
+    4.39 (+9.7 %) at every resolution tried (200, 400): the continuity estimate of div v across
+    the shock accumulates a density error that the summation density does not have."""
     t = 0.6
     p, mats, dx = noh_particles(200, "planar")
-    sim = Simulation(p, mats)
+    sim = Simulation(p, mats, density="summation")
     sim.run(t, progress=False)
     r = np.abs(p.x[:, 0])
     sel = (r > 0.05) & (r < 0.15)           # behind the shock (at 0.2), away from wall heating (< 0.05)
