@@ -30,6 +30,7 @@ from qdstar.tables import material
 from sph.eos import tillotson
 from sph.integrate import Integrator
 from sph.scenarios import build_impact
+from sph.damage import FractureParams
 from sph.solids import SolidMaterial, solid_modules
 
 from .sph_solids_common import OUTPUT, update_section, write_atomic
@@ -38,15 +39,16 @@ PEER = dict(n_target=10648, n_impactor=107, R_t=50e5, R_p=10e5, v=5e5, angle=45.
             rate_2threads=2.9e5, rate_1thread=1.55e5, steps_20s=38672)
 
 
-def _scene(n_target, n_impactor, contact="touching"):
+def _scene(n_target, n_impactor, contact="touching", courant=0.3, dt_factor=0.1):
     M = material("basalt")
     m_p = 4.0 / 3.0 * math.pi * PEER["R_p"] ** 3 * M.rho0
     sc = build_impact(PEER["R_t"], PEER["v"], PEER["angle"], impactor_mass=m_p, target_material="basalt",
                       n_target=n_target, n_impactor=n_impactor, contact=contact, seed=1)
     p = sc.to_particles()
     sm = [SolidMaterial.from_table(n) for n in sc.materials]
-    mods = solid_modules(sm, lithostatic=sc.lithostatic_modules())
-    integ = Integrator(p, [tillotson(n) for n in sc.materials], mods)
+    mods = solid_modules(sm, lithostatic=sc.lithostatic_modules(),
+                         fracture_params=FractureParams(dt_factor=dt_factor))
+    integ = Integrator(p, [tillotson(n) for n in sc.materials], mods, courant=courant, accel_courant=courant)
     return sc, p, mods, integ
 
 
@@ -80,8 +82,8 @@ def throughput(n_target, steps):
                 damage_mean=float(p.damage.mean()))
 
 
-def peer_run(t_end):
-    sc, p, mods, integ = _scene(PEER["n_target"], PEER["n_impactor"])
+def peer_run(t_end, courant=0.3, dt_factor=0.1):
+    sc, p, mods, integ = _scene(PEER["n_target"], PEER["n_impactor"], courant=courant, dt_factor=dt_factor)
     t, n = 0.0, 0
     limits = {}
     w0, c0 = time.perf_counter(), time.process_time()
@@ -96,7 +98,10 @@ def peer_run(t_end):
                 t_end=t_end, steps=n, wall=wall, cpu=cpu, particle_steps_per_s=p.n * n / wall,
                 particle_steps_per_cpu_s=p.n * n / cpu, step_limits=limits,
                 damage_mean_target=float(p.damage[p.body == 0].mean()),
-                damage_full_fraction=float(np.mean(p.damage[p.body == 0] > 0.99)))
+                damage_full_fraction=float(np.mean(p.damage[p.body == 0] > 0.99)),
+                courant=courant, dt_factor=dt_factor,
+                target_com_speed=float(np.linalg.norm(np.average(p.v[p.body == 0], axis=0, weights=p.m[p.body == 0]))),
+                max_speed=float(np.linalg.norm(p.v, axis=1).max()))
 
 
 def main(argv=None):
@@ -106,10 +111,30 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, nargs="+", default=[2, 1])
     ap.add_argument("--peer-end", type=float, default=20.0)
     ap.add_argument("--no-peer", action="store_true")
+    ap.add_argument("--peer-dt-study", action="store_true",
+                    help="only: the peer scene on 1 thread with the step limits scaled by 1, 1/2, 1/4")
     a = ap.parse_args(argv)
     if a.steps < 1 or min(a.threads) < 1 or any(s < 100 for s in a.sizes) or not a.peer_end > 0:
         print("error: --steps/--threads must be >= 1, --sizes >= 100, --peer-end > 0", file=sys.stderr)
         return 2
+    if a.peer_dt_study:
+        numba.set_num_threads(1)
+        rows = []
+        for f in (1.0, 0.5, 0.25):
+            rows.append(peer_run(a.peer_end, courant=0.3 * f, dt_factor=0.1 * f))
+            print(json.dumps(rows[-1]), flush=True)
+        OUTPUT.mkdir(parents=True, exist_ok=True)
+        write_atomic(OUTPUT / "sph_solids_impact_dt.json", json.dumps(rows, indent=1))
+        lines = ["## Peer scene: time-step study (1 thread)", "",
+                 f"`python -m benchmarks.sph_solids_impact --peer-dt-study` - Courant C and damage cap scaled together; "
+                 f"state at t = {a.peer_end:g} s.", "",
+                 "| C | D^(1/3) cap/step | steps | mean target D | fraction D > 0.99 | target c.o.m. speed (cm/s) | max speed (cm/s) |",
+                 "|---|---|---|---|---|---|---|"]
+        for r in rows:
+            lines.append(f"| {r['courant']:.3g} | {r['dt_factor']:.3g} | {r['steps']} | {r['damage_mean_target']:.3f} | "
+                         f"{r['damage_full_fraction']:.3f} | {r['target_com_speed']:.4g} | {r['max_speed']:.4g} |")
+        update_section("impact_dt", "\n".join(lines))
+        return 0
     out = dict(throughput=[], peer=[])
     for th in a.threads:
         numba.set_num_threads(min(th, numba.config.NUMBA_NUM_THREADS))
