@@ -25,6 +25,8 @@ this and rebuilds only then.  skin = 0 gives the exact list (rebuilt whenever an
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -34,19 +36,22 @@ _MAXKEY = 2 ** 62
 
 
 @njit(cache=True)
-def build_cells(x, h, dim, skin, keys, order, cell_key, cell_start, geom, q=1):
+def build_cells(x, h, dim, skin, keys, order, cell_key, cell_start, geom, q=1, hcell=0.0):
     """Sort particles into cells.
 
     Inputs: x (N,3) cm, h (N,) cm, dim, skin.  Outputs written in place: keys (N,) int64 (sorted by
     rank on return), order (N,) int64 rank -> particle, cell_key/cell_start (N+1,) int64, geom (8,)
-    f8 = [cell size, xmin0, xmin1, xmin2, n0, n1, n2, q]: cells of side 2 h_max (1 + skin) / q, so
-    that the neighbours lie within q cells in each direction.  Returns the number of occupied cells.
+    f8 = [cell size, xmin0, xmin1, xmin2, n0, n1, n2, q]: cells of side 2 hcell (1 + skin) / q
+    (hcell = h_max when <= 0), so that the neighbours of particles with h <= hcell lie within q
+    cells in each direction.  Returns the number of occupied cells.
     """
     n = x.shape[0]
     hmax = 0.0
     for i in range(n):
         if h[i] > hmax:
             hmax = h[i]
+    if hcell > 0.0:
+        hmax = hcell
     c = 2.0 * hmax * (1.0 + skin) / q
     lo = np.empty(3)
     hi = np.empty(3)
@@ -117,7 +122,7 @@ def _lower_bound(cell_key, nc, key):
 
 
 @njit(cache=True, inline="always")
-def _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re):
+def _neighbour_ranges(key, q, cell_key, cell_start, nc, geom, dim, rs, re):
     """Rank ranges [rs[.], re[.]) of the particles in the cells within q cells of cell c.
 
     Cells differing only in the last used index are consecutive keys, hence one binary search and
@@ -125,8 +130,6 @@ def _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re):
     n0 = np.int64(geom[4])
     n1 = np.int64(geom[5])
     n2 = np.int64(geom[6])
-    q = np.int64(geom[7])
-    key = cell_key[c]
     k2 = key % n2
     k1 = (key // n2) % n1
     k0 = key // (n1 * n2)
@@ -174,7 +177,7 @@ def _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re):
 
 
 @njit(parallel=True, cache=True)
-def count_fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, counts, tmp):
+def count_fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, counts, tmp, big, nbig):
     """One pass: counts[k] = number of neighbours of rank k; the first tmp.shape[1] of them are
     written to tmp[k, :] (the caller falls back to count + fill when some count exceeds it)."""
     f2 = (1.0 + skin) ** 2
@@ -183,9 +186,12 @@ def count_fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, cou
         nq = 2 * np.int64(geom[7]) + 1
         rs = np.empty(nq * nq, dtype=np.int64)
         re = np.empty(nq * nq, dtype=np.int64)
-        m = _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re)
+        m = _neighbour_ranges(cell_key[c], np.int64(geom[7]), cell_key, cell_start, nc, geom, dim, rs, re)
         for k in range(cell_start[c], cell_start[c + 1]):
             i = order[k]
+            if nbig > 0 and big[i]:
+                counts[k] = 0
+                continue
             xi0 = x[i, 0]
             xi1 = x[i, 1]
             xi2 = x[i, 2]
@@ -199,7 +205,7 @@ def count_fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, cou
                     d2 = xi2 - x[j, 2]
                     r2 = d0 * d0 + d1 * d1 + d2 * d2
                     s = hi + h[j]
-                    if r2 < s * s * f2 and j != i:
+                    if r2 < s * s * f2 and j != i and not (nbig > 0 and big[j]):
                         if cnt < cap:
                             tmp[k, cnt] = j
                         cnt += 1
@@ -215,16 +221,19 @@ def _compact(counts, start, tmp, nb):
 
 
 @njit(parallel=True, cache=True)
-def count_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, counts):
+def count_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, counts, big, nbig):
     """counts[k] = number of neighbours of the particle of rank k (r < (h_i+h_j)(1+skin))."""
     f2 = (1.0 + skin) ** 2
     for c in prange(nc):
         nq = 2 * np.int64(geom[7]) + 1
         rs = np.empty(nq * nq, dtype=np.int64)
         re = np.empty(nq * nq, dtype=np.int64)
-        m = _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re)
+        m = _neighbour_ranges(cell_key[c], np.int64(geom[7]), cell_key, cell_start, nc, geom, dim, rs, re)
         for k in range(cell_start[c], cell_start[c + 1]):
             i = order[k]
+            if nbig > 0 and big[i]:
+                counts[k] = 0
+                continue
             xi0 = x[i, 0]
             xi1 = x[i, 1]
             xi2 = x[i, 2]
@@ -238,22 +247,24 @@ def count_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, counts):
                     d2 = xi2 - x[j, 2]
                     r2 = d0 * d0 + d1 * d1 + d2 * d2
                     s = hi + h[j]
-                    if r2 < s * s * f2 and j != i:
+                    if r2 < s * s * f2 and j != i and not (nbig > 0 and big[j]):
                         cnt += 1
             counts[k] = cnt
 
 
 @njit(parallel=True, cache=True)
-def fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, start, nb):
+def fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, start, nb, big, nbig):
     """Write the neighbour indices of rank k into nb[start[k]:start[k+1]] (same test as count)."""
     f2 = (1.0 + skin) ** 2
     for c in prange(nc):
         nq = 2 * np.int64(geom[7]) + 1
         rs = np.empty(nq * nq, dtype=np.int64)
         re = np.empty(nq * nq, dtype=np.int64)
-        m = _neighbour_ranges(c, cell_key, cell_start, nc, geom, dim, rs, re)
+        m = _neighbour_ranges(cell_key[c], np.int64(geom[7]), cell_key, cell_start, nc, geom, dim, rs, re)
         for k in range(cell_start[c], cell_start[c + 1]):
             i = order[k]
+            if nbig > 0 and big[i]:
+                continue
             xi0 = x[i, 0]
             xi1 = x[i, 1]
             xi2 = x[i, 2]
@@ -267,9 +278,93 @@ def fill_pairs(x, h, dim, skin, order, cell_key, cell_start, nc, geom, start, nb
                     d2 = xi2 - x[j, 2]
                     r2 = d0 * d0 + d1 * d1 + d2 * d2
                     s = hi + h[j]
-                    if r2 < s * s * f2 and j != i:
+                    if r2 < s * s * f2 and j != i and not (nbig > 0 and big[j]):
                         nb[p] = j
                         p += 1
+
+
+@njit(parallel=True, cache=True)
+def big_pairs(x, h, dim, skin, keys, rank_of, cell_key, cell_start, order, nc, geom, big_idx, hmax,
+              counts, start, nb, fill):
+    """Neighbours of the "big" particles (h > the cell's h): each scans ceil((h_b + h_max)(1+skin)/c)
+    cells in every direction.  fill=False: counts[t] for big particle t; fill=True: write them to
+    nb[start[t]:start[t+1]]."""
+    f2 = (1.0 + skin) ** 2
+    c = geom[0]
+    n0 = np.int64(geom[4])
+    n1 = np.int64(geom[5])
+    nbg = big_idx.shape[0]
+    for t in prange(nbg):
+        b = big_idx[t]
+        q = np.int64(math.ceil((h[b] + hmax) * (1.0 + skin) / c))
+        na = min(2 * q + 1, n0)
+        nr = na if dim == 2 else (na * min(2 * q + 1, n1) if dim == 3 else 1)
+        rs = np.empty(nr, dtype=np.int64)
+        re = np.empty(nr, dtype=np.int64)
+        m = _neighbour_ranges(keys[rank_of[b]], q, cell_key, cell_start, nc, geom, dim, rs, re)
+        xb0 = x[b, 0]
+        xb1 = x[b, 1]
+        xb2 = x[b, 2]
+        hb = h[b]
+        cnt = 0
+        p = start[t] if fill else 0
+        for a in range(m):
+            for kk in range(rs[a], re[a]):
+                j = order[kk]
+                d0 = xb0 - x[j, 0]
+                d1 = xb1 - x[j, 1]
+                d2 = xb2 - x[j, 2]
+                r2 = d0 * d0 + d1 * d1 + d2 * d2
+                sm = hb + h[j]
+                if r2 < sm * sm * f2 and j != b:
+                    if fill:
+                        nb[p] = j
+                        p += 1
+                    cnt += 1
+        if not fill:
+            counts[t] = cnt
+
+
+@njit(cache=True)
+def _merge_counts(counts, big, big_idx, rank_of, bstart, bnb, extra, tot):
+    """tot[k] = small-small count + big neighbours (reverse of the big lists); big ranks get their
+    own list length.  extra (N,) is scratch."""
+    n = counts.shape[0]
+    for k in range(n):
+        extra[k] = 0
+    for t in range(big_idx.shape[0]):
+        for q in range(bstart[t], bstart[t + 1]):
+            j = bnb[q]
+            if not big[j]:
+                extra[rank_of[j]] += 1
+    for k in range(n):
+        tot[k] = counts[k] + extra[k]
+    for t in range(big_idx.shape[0]):
+        tot[rank_of[big_idx[t]]] = bstart[t + 1] - bstart[t]
+
+
+@njit(cache=True)
+def _merge_fill(counts, big, big_idx, rank_of, bstart, bnb, start, nb, off):
+    """Write the big lists and their reverse entries into the CSR list (after the small-small part)."""
+    n = counts.shape[0]
+    for k in range(n):
+        off[k] = 0
+    for t in range(big_idx.shape[0]):
+        b = big_idx[t]
+        s0 = start[rank_of[b]]
+        for q in range(bstart[t], bstart[t + 1]):
+            j = bnb[q]
+            nb[s0 + q - bstart[t]] = j
+            if not big[j]:
+                kj = rank_of[j]
+                nb[start[kj] + counts[kj] + off[kj]] = b
+                off[kj] += 1
+
+
+@njit(cache=True)
+def _ranks(order, rank_of):
+    for k in range(order.shape[0]):
+        rank_of[order[k]] = k
 
 
 @njit(cache=True)
@@ -304,7 +399,7 @@ class NeighbourList:
     """
 
     def __init__(self, n: int, dim: int, skin: float = 0.1, capacity_per_particle: int = 64,
-                 single_pass: bool = True, cells_per_radius: int = 1):
+                 single_pass: bool = True, cells_per_radius: int = 1, big_particles: bool = True):
         if dim not in (1, 2, 3):
             raise ValueError(f"dim={dim!r} is not allowed; dim must be 1, 2 or 3")
         if not (skin >= 0.0 and np.isfinite(skin)):
@@ -324,6 +419,14 @@ class NeighbourList:
         self.n_builds = 0
         self.valid = False
         self.single_pass = bool(single_pass)
+        self.big_particles = bool(big_particles)
+        self.big = np.zeros(n, np.bool_)
+        self.rank_of = np.zeros(n, np.int64)
+        self.extra = np.zeros(n, np.int64)
+        self.tot = np.zeros(n, np.int64)
+        self._no_big = np.zeros(0, np.int64)
+        self._dummy_nb = np.zeros(1, np.int32)
+        self.n_big = 0
         if cells_per_radius not in (1, 2, 3):
             raise ValueError(f"cells_per_radius={cells_per_radius!r} is not allowed; use 1, 2 or 3")
         self.cells_per_radius = int(cells_per_radius)
@@ -332,28 +435,66 @@ class NeighbourList:
     def build(self, x, h) -> None:
         """Build the list for positions x (N,3) cm and smoothing lengths h (N,) cm.
 
-        One pass over the cells (count and store up to ``cap`` neighbours per particle in a
+        Cells are sized for the particles with h <= h_cut; when h_max > 2 h_cut, where h_cut is
+        the 99.5 % quantile of h (e.g. a few expanded particles at a free surface or in ejecta),
+        the particles above h_cut are "big": they search ceil((h_b + h_max)(1+skin)/c) cells
+        around them and are added to their small neighbours' lists (the relation stays symmetric
+        and exact), so a few expanded particles no longer inflate every cell.  Small particles:
+        one pass over the cells (count and store up to ``cap`` neighbours per particle in a
         scratch table, then compact into CSR); ``cap`` adapts to 1.25 x the largest count seen,
         and a build that overflows it redoes the fill with an exact count + fill."""
+        n = self.n
+        hmax = float(h.max())
+        hcut = hmax
+        if self.big_particles and n >= 200:
+            kq = int(0.995 * (n - 1))
+            hq = float(np.partition(h, kq)[kq])
+            if hmax > 2.0 * hq:
+                hcut = hq
+        if hcut < hmax:
+            np.greater(h, hcut, out=self.big)
+            big_idx = np.flatnonzero(self.big).astype(np.int64)
+        else:
+            big_idx = self._no_big
+        nbig = big_idx.shape[0]
         nc = build_cells(x, h, self.dim, self.skin, self.keys, self.order, self.cell_key,
-                         self.cell_start, self.geom, self.cells_per_radius)
+                         self.cell_start, self.geom, self.cells_per_radius, hcut)
+        small_counts = self.counts
         if self.tmp is not None:
             count_fill_pairs(x, h, self.dim, self.skin, self.order, self.cell_key, self.cell_start, nc,
-                             self.geom, self.counts, self.tmp)
+                             self.geom, small_counts, self.tmp, self.big, nbig)
         else:
             count_pairs(x, h, self.dim, self.skin, self.order, self.cell_key, self.cell_start, nc,
-                        self.geom, self.counts)
-        tot = _prefix(self.counts, self.start)
+                        self.geom, small_counts, self.big, nbig)
+        if nbig:
+            _ranks(self.order, self.rank_of)
+            bcounts = np.zeros(nbig, np.int64)
+            bstart = np.zeros(nbig + 1, np.int64)
+            big_pairs(x, h, self.dim, self.skin, self.keys, self.rank_of, self.cell_key, self.cell_start,
+                      self.order, nc, self.geom, big_idx, hmax, bcounts, bstart, self._dummy_nb, False)
+            btot = _prefix(bcounts, bstart)
+            bnb = np.zeros(max(btot, 1), np.int32)
+            big_pairs(x, h, self.dim, self.skin, self.keys, self.rank_of, self.cell_key, self.cell_start,
+                      self.order, nc, self.geom, big_idx, hmax, bcounts, bstart, bnb, True)
+            _merge_counts(small_counts, self.big, big_idx, self.rank_of, bstart, bnb, self.extra, self.tot)
+            tot = _prefix(self.tot, self.start)
+        else:
+            tot = _prefix(small_counts, self.start)
         if tot > self.nb.shape[0]:
             self.nb = np.zeros(int(tot * 1.25) + 16, np.int32)
-        cmax = int(self.counts.max()) if self.n else 0
+        cmax = int(small_counts.max()) if n else 0
         if self.tmp is not None and cmax <= self.tmp.shape[1]:
-            _compact(self.counts, self.start, self.tmp, self.nb)
+            _compact(small_counts, self.start, self.tmp, self.nb)
         else:
             fill_pairs(x, h, self.dim, self.skin, self.order, self.cell_key, self.cell_start, nc,
-                       self.geom, self.start, self.nb)
+                       self.geom, self.start, self.nb, self.big, nbig)
             if self.single_pass:
-                self.tmp = np.zeros((self.n, int(1.25 * cmax) + 8), np.int32)
+                self.tmp = np.zeros((n, int(1.25 * cmax) + 8), np.int32)
+        if nbig:
+            _merge_fill(small_counts, self.big, big_idx, self.rank_of, bstart, bnb, self.start, self.nb,
+                        self.extra)
+            self.big[:] = False
+        self.n_big = int(nbig)
         self.x_build[:] = x
         self.h_build[:] = h
         self.n_pairs = int(tot)

@@ -80,6 +80,27 @@ def test_skin_keeps_list_valid_until_rebuild():
     assert nl.update(x3, h2) is True
 
 
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("skin", [0.0, 0.1])
+def test_few_expanded_particles_big_path(dim, skin):
+    """A few particles with h 5-40x the others (expanded ejecta): the "big" path (own wide
+    search + reverse entries) must give exactly the cKDTree pairs, and smaller cells."""
+    rng = np.random.default_rng(7 * dim)
+    x, h = _cloud("random", dim, {1: 400, 2: 900, 3: 2000}[dim], rng)
+    nb = max(2, len(x) // 300)
+    h[:nb] *= rng.uniform(5, 40, nb)
+    x[:nb, :dim] += rng.normal(size=(nb, dim)) * 0.5          # some inside, some outside the cloud
+    nl = NeighbourList(len(x), dim, skin=skin)
+    for rep in range(2):                                      # two-pass, then single-pass build
+        nl.build(x, h)
+        assert nl.n_big >= nb
+        i, j = nl.pairs()
+        got = set(zip(i.tolist(), j.tolist()))
+        assert len(got) == nl.n_pairs
+        assert got == _kdtree_pairs(x, h, 1.0 + skin)
+    assert nl.geom[0] < 2 * h.max()                           # cells sized for the small particles
+
+
 def test_far_flung_particles_do_not_blow_up_memory():
     """Ejecta 1e6 smoothing lengths away: cells are hashed, not a dense grid."""
     rng = np.random.default_rng(4)
