@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m qdstar.demo
+	$(BIN)/python -m sph.demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
