@@ -61,3 +61,20 @@ def test_sedov_small_3d_shock_radius_and_energy():
     h = sim.history
     assert abs(h[-1]["total_energy"] / h[0]["total_energy"] - 1) < 5e-3    # measured 8.1e-4
     assert abs(R / R_ex - 1) < 0.05, (R, R_ex)                              # measured -2.9 %
+
+
+@pytest.mark.slow
+def test_sedov_32cubed_shock_radius_within_5_percent():
+    """The issue's Sedov test: 32^3 = 32768 particles, gamma 5/3, E = rho = 1, t = 0.04.
+    Measured R/R_exact - 1 = -1.7 %, energy -9.5e-4; 17 s on 2 idle cores (165 s at load 8)."""
+    p, mats, dx = sedov_particles(32)
+    t = 0.04
+    sim = Simulation(p, mats, density="summation")
+    sim.run(t, progress=False)
+    R_ex = sedov_xi0(5 / 3) * t ** 0.4
+    R = sedov_shock_radius(p.x, p.v, p.m, t)
+    h = sim.history
+    assert abs(h[-1]["total_energy"] / h[0]["total_energy"] - 1) < 5e-3
+    assert abs(R / R_ex - 1) < 0.05, (R, R_ex)
+    mom = np.abs(h[-1]["momentum"] - h[0]["momentum"]).max()
+    assert mom < 1e-13 * np.sum(p.m * np.linalg.norm(p.v, axis=1))       # round-off
