@@ -26,7 +26,7 @@ OUT = Path(__file__).resolve().parent / "output"
 
 
 def run_sod(n, density="summation"):
-    p, mats = sod_particles(n)
+    p, mats = sod_particles(max(n, 8))
     sim = Simulation(p, mats, density=density)
     t0 = time.perf_counter()
     sim.run(0.2, progress=False)
@@ -82,6 +82,8 @@ def main(argv=None):
     OUT.mkdir(exist_ok=True)
     rows = []
     load0 = os.getloadavg()
+    run_sod(20, "summation")          # warm-up: load the compiled kernels before timing anything
+    run_sod(20, "continuity")
     if "sod" in only:
         for density in ("summation", "continuity"):
             for n in ((100, 200) if args.quick else (100, 200, 400, 800, 1600)):
