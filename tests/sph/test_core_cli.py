@@ -54,3 +54,25 @@ def test_bad_scene_one_line_nonzero(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sph.cli", "run", str(tmp_path / "missing.toml")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_scene_with_module_factory_and_integrator_options(tmp_path):
+    from sph.scene import load_scene
+    scene = tmp_path / "m.toml"
+    scene.write_text(SCENE + """
+[integrator]
+courant = 0.25
+density = "summation"
+
+[[modules]]
+factory = "sph.integrate:Module"
+""")
+    sc = load_scene(scene)
+    p, mats, mods, opts = sc.build()
+    assert opts == {"courant": 0.25, "density": "summation"} and len(mods) == 1
+    assert sc.t_end == 0.05 and sc.output_dir == tmp_path / "out"
+    bad = tmp_path / "b.toml"
+    bad.write_text(SCENE + "\n[integrator]\ncourant_number = 0.3\n")
+    import pytest
+    with pytest.raises(ValueError, match="courant_number"):
+        load_scene(bad)

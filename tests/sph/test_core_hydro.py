@@ -187,3 +187,55 @@ def test_density_summation_on_lattice(dim):
     assert np.abs(p.rho[inner] / 2.5 - 1).max() < 0.01      # cubic spline, h = 1.2 dx
     edge = np.all(p.x[:, :dim] < 1.0 / k, axis=1)
     assert np.all(p.rho[edge] < 0.8 * 2.5)                  # the known free-surface deficit
+
+
+class _Decay:
+    """Test module: evolves w with dw/dt = -k w; records hook calls; caps dt."""
+
+    evolved = {"w": "dw"}
+
+    def __init__(self, k=50.0, dt_cap=1e-3):
+        self.k, self.dt_cap, self.calls = k, dt_cap, {"prepare": 0, "rates": 0, "finish": 0}
+
+    def setup(self, p, integrator):
+        p.add_array("w", (), "f8", "1", "decaying test field")[:] = 1.0
+
+    def prepare(self, p, t):
+        self.calls["prepare"] += 1
+
+    def rates(self, p, t):
+        self.calls["rates"] += 1
+        np.multiply(p.w, -self.k, out=p.dw)
+
+    def max_dt(self, p):
+        return self.dt_cap
+
+    def finish_step(self, p, t, dt):
+        self.calls["finish"] += 1
+
+
+def test_module_fields_are_integrated_second_order_and_checkpointed(tmp_path):
+    errs = []
+    for cap in (2e-3, 1e-3):
+        p = _blob(300, seed=8)
+        mod = _Decay(dt_cap=cap)
+        sim = Simulation(p, [eos.ideal_gas(5 / 3)], [mod], courant=1.0, accel_courant=1.0, density_courant=1.0)
+        sim.run(0.02, progress=False)
+        assert mod.calls["rates"] == 2 * sim.steps and mod.calls["prepare"] == 2 * sim.steps
+        assert mod.calls["finish"] == sim.steps
+        assert sim.integrator.dt_parts["_Decay"] == cap
+        errs.append(np.abs(p.w / np.exp(-50.0 * 0.02) - 1).max())
+    assert errs[1] < 1e-3 and 3.5 < errs[0] / errs[1] < 4.5   # midpoint rule, dt^2: 1.8e-3, 4.3e-4
+    path = sim.write_checkpoint(tmp_path / "ck.nc")
+    from sph.io import read_snapshot
+    q, meta = read_snapshot(path)
+    assert np.array_equal(q.w, p.w) and q.specs["w"].units == "1"
+
+
+def test_h_from_density_mode():
+    from sph.testproblems import sod_l1, sod_particles
+    p, mats = sod_particles(200)
+    sim = Simulation(p, mats, density="summation", h_mode="density", eta_h=1.2)
+    sim.run(0.2, progress=False)
+    assert np.allclose(p.h, 1.2 * p.m / p.rho)
+    assert sod_l1(p.x[:, 0], p.rho, 0.2) < 0.02          # measured 0.0118 (0.0117 with evolved h)
