@@ -2,12 +2,17 @@
 
 Steps, for each (material, velocity):
 
-1. per (radius, angle) group of >= 3 runs: the parabola of Section 4.1
-   (:func:`qdstar.parabola.fit_threshold`): Q_D*(alpha, R), its uncertainty, M_lif*/M_pb;
-2. per radius: the Shoemaker mean (Eqs. 4-5, :mod:`qdstar.shoemaker`) over the angles whose
-   Q_D* is finite, with the propagated error sqrt(sum w_i^2 sigma_i^2);
+1. per (radius, angle, n_target_particles) group of >= 3 runs: the parabola of Section 4.1
+   (:func:`qdstar.parabola.fit_threshold`) through three runs chosen by the paper's rule
+   (:func:`qdstar.parabola.select_runs`: f in 0.3-0.7 bracketing 0.5; ``runs="all"``: least
+   squares through every run): Q_D*(alpha, R), its uncertainty, M_lif*/M_pb;
+2. per (radius, resolution): the Shoemaker mean (Eqs. 4-5, :mod:`qdstar.shoemaker`) over the
+   angles whose Q_D* is finite, with the propagated error sqrt(sum w_i^2 sigma_i^2);
 3. the Eq. 6 fit (:func:`qdstar.fitting.fit_threshold_law`) of the means vs radius, weighted by
-   their errors when all are finite (unweighted otherwise), with R_weak (Eq. 7);
+   their errors when all are finite (unweighted otherwise), with R_weak (Eq. 7).  Where a radius
+   has several resolutions (a convergence study), the fit takes, at that radius, the mean of the
+   finest resolution among those with the most angles; the others are reported, kept in FIT.nc
+   (``mean_in_law`` = 0), and left out of steps 3-5;
 4. the Eq. 8 slope s from the intercepts of per-group straight lines
    (:func:`qdstar.remnant.fit_slope_groups`, unbiased), and for comparison the paper-style
    regression of f on Q/Q_D* of all runs (:func:`qdstar.remnant.fit_slope`, biased low);
@@ -16,9 +21,10 @@ Steps, for each (material, velocity):
 The target density of Eq. 6 is taken from the runs: median of M_pb / (4/3 pi R_pb^3).
 
 The FIT Dataset has flat dimensions ``threshold`` (one entry per group), ``mean`` (one per
-(material, velocity, radius)), ``law`` (one per (material, velocity)), ``ejection`` (one per
-(material, velocity, radius) with an ejection fit) and ``param`` x ``param2`` for the covariance
-of (ln Q0, ln B, a, b).  Every variable has ``units`` and ``long_name``.
+(material, velocity, n_target_particles, radius)), ``law`` (one per (material, velocity)),
+``ejection`` (one per (material, velocity, radius) with an ejection fit) and ``param`` x
+``param2`` for the covariance of (ln Q0, ln B, a, b).  Every variable has ``units`` and
+``long_name``.
 """
 from __future__ import annotations
 
@@ -29,12 +35,12 @@ import numpy as np
 import xarray as xr
 
 from .fitting import PARAMS, fit_threshold_law
-from .parabola import fit_threshold
+from .parabola import fit_threshold, select_runs
 from .remnant import fit_ejection_speed, fit_slope, fit_slope_groups
 from .results import GROUP, group_indices, validate
 from .shoemaker import shoemaker_weights
 
-__all__ = ["CampaignFit", "fit_campaign", "format_tables"]
+__all__ = ["CampaignFit", "fit_campaign", "format_tables", "RUNS"]
 
 
 @dataclass
@@ -47,15 +53,27 @@ class CampaignFit:
     slopes: dict = field(default_factory=dict)       # (material, velocity) -> SlopeFit
     ejection: dict = field(default_factory=dict)     # (material, velocity) -> Dataset
     messages: list = field(default_factory=list)
+    selections: list = field(default_factory=list)   # per threshold: (rule, run indices, n in group, run ids)
+    run_qdstar: np.ndarray = None                    # per run: Q_D* of its group (erg/g)
+    run_in_law: np.ndarray = None                    # per run: its group is at the resolution in Eq. 6
 
 
 def _attrs(units, long_name):
     return {"units": units, "long_name": long_name}
 
 
+RUNS = ("bracket", "all")
+
+
+def _label(key) -> str:
+    mat, vel, rad, ang, nt = key
+    return f"{mat} {float(vel) / 1e5:g} km/s R={float(rad):g} cm angle={float(ang):g} deg N_t={int(nt)}"
+
+
 def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float | None = 0.05,
                  bootstrap: int = 0, seed: int = 0, error_scale: str | None = None,
-                 check: bool = True, drop_flagged: bool = False) -> CampaignFit:
+                 check: bool = True, drop_flagged: bool = False, runs: str = "bracket",
+                 f_window=(0.3, 0.7)) -> CampaignFit:
     """Analyse a results Dataset (see module docstring).
 
     method : Shoemaker rule ("paper", "normalised", "extend").
@@ -69,7 +87,14 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
         fallback) out of the Shoemaker means; by default they are kept, as the paper's driver would,
         and reported as warnings.  Radii whose set of usable angles differs from the most common set
         of their (material, velocity) are reported (their mean uses fewer angles).
+    runs : which runs of a group the parabola goes through: "bracket" (default, Section 4.1):
+        three runs chosen by :func:`qdstar.parabola.select_runs` with ``f_window`` (a group where
+        that is impossible falls back to the rule over all its runs, reported in one warning line
+        per (material, velocity)); "all": least squares through every run of the group.
+    f_window : (lo, hi) of M_lr/M_pb for ``runs="bracket"`` (default the paper's 0.3-0.7).
     """
+    if runs not in RUNS:
+        raise ValueError(f"runs={runs!r} is not allowed; use one of {', '.join(RUNS)}")
     if check:
         problems = validate(results)
         if problems:
@@ -78,21 +103,42 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
     f_all = results["largest_remnant_mass"].values / mt
     lif_all = results["largest_intact_fragment_mass"].values / mt
     q_all = results["Q"].values
+    n_all = q_all.size
+    run_ids = (results["run_id"].values.astype(str) if "run_id" in results.variables
+               else np.array([str(i) for i in range(n_all)]))
     out = CampaignFit(dataset=xr.Dataset())
-    qstar_run = np.full(q_all.size, math.nan)
-    group_of_run = np.full(q_all.size, -1, dtype=np.int64)
+    qstar_run = np.full(n_all, math.nan)
+    group_of_run = np.full(n_all, -1, dtype=np.int64)
     rows = []
+    fallbacks: dict[tuple, list] = {}
     for gi, (key, idx) in enumerate(group_indices(results, GROUP)):
         group_of_run[idx] = gi
-        mat, vel, rad, ang = key
-        label = f"{mat} {float(vel) / 1e5:g} km/s R={float(rad):g} cm angle={float(ang):g} deg"
-        fit = fit_threshold(q_all[idx], f_all[idx], lif_all[idx], f_sigma=f_sigma, label=label, warn=False)
+        label = _label(key)
+        if runs == "all":
+            use, rule = idx, "all"
+        else:
+            sel, rule = select_runs(q_all[idx], f_all[idx], f_window=f_window)
+            use = idx[sel]
+            if rule != "window":
+                fallbacks.setdefault((key[0], float(key[1])), []).append((label, rule))
+        fit = fit_threshold(q_all[use], f_all[use], lif_all[use], f_sigma=f_sigma, label=label, warn=False)
         out.thresholds.append((key, fit))
+        out.selections.append((rule, use, idx.size, " ".join(run_ids[use])))
         out.messages.extend(fit.messages)
         qstar_run[idx] = fit.q_dstar
         rows.append((key, fit))
+    n_groups_mv: dict[tuple, int] = {}
+    for key, _ in rows:
+        n_groups_mv[(key[0], float(key[1]))] = n_groups_mv.get((key[0], float(key[1])), 0) + 1
+    for mv, fb in fallbacks.items():
+        n_out = sum(1 for _, r in fb if r == "outside_window")
+        n_near = len(fb) - n_out
+        out.messages.append(
+            f"{mv[0]} {mv[1] / 1e5:g} km/s: {len(fb)} of {n_groups_mv[mv]} groups lack three runs with f in "
+            f"[{f_window[0]:g}, {f_window[1]:g}] bracketing f = 0.5; fitted instead the runs nearest f = 0.5 "
+            f"bracketing it ({n_out}) or, with no bracket, the three nearest ({n_near}); e.g. {fb[0][0]}")
 
-    # --- per (material, velocity, radius): Shoemaker mean -----------------------------------
+    # --- per (material, velocity, n_target, radius): Shoemaker mean ------------------------
     means = []
     laws_keys = []
     for key, fit in rows:
@@ -100,14 +146,14 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
         if mv not in laws_keys:
             laws_keys.append(mv)
     for mv in laws_keys:
-        radii = sorted({float(k[2]) for k, _ in rows if (k[0], float(k[1])) == mv})
-        for R in radii:
+        rn = sorted({(float(k[2]), int(k[4])) for k, _ in rows if (k[0], float(k[1])) == mv})
+        for R, nt in rn:
             sel = [(float(k[3]), fit) for k, fit in rows
-                   if (k[0], float(k[1])) == mv and float(k[2]) == R and np.isfinite(fit.q_dstar)
-                   and (fit.ok or not drop_flagged)]
-            sel.sort()
+                   if (k[0], float(k[1])) == mv and float(k[2]) == R and int(k[4]) == nt
+                   and np.isfinite(fit.q_dstar) and (fit.ok or not drop_flagged)]
+            sel.sort(key=lambda t: t[0])
             if not sel:
-                out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s R={R:g} cm: no finite Q_D*, radius skipped")
+                out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s R={R:g} cm N_t={nt}: no finite Q_D*, skipped")
                 continue
             ang = np.array([a for a, _ in sel])
             q = np.array([fit.q_dstar for _, fit in sel])
@@ -117,25 +163,45 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
             qbar = float(w @ q)
             sbar = float(math.sqrt(np.sum(w**2 * sq**2)))
             lbar = float(w @ lif)
-            means.append((mv, R, qbar, sbar, lbar, len(sel), ",".join(f"{a:g}" for a in ang)))
-        sets = [m[6] for m in means if m[0] == mv]
+            means.append([mv, R, qbar, sbar, lbar, len(sel), ",".join(f"{a:g}" for a in ang), nt, False])
+        # resolution used in Eq. 6 at each radius: the finest among those with the most angles
+        for R in sorted({m[1] for m in means if m[0] == mv}):
+            cand = [m for m in means if m[0] == mv and m[1] == R]
+            max(cand, key=lambda m: (m[5], m[7]))[8] = True
+        used = [m for m in means if m[0] == mv and m[8]]
+        sets = [m[6] for m in used]
         if sets:
             common = max(set(sets), key=sets.count)
-            for m in means:
-                if m[0] == mv and m[6] != common:
+            for m in used:
+                if m[6] != common:
                     out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s R={m[1]:g} cm: Shoemaker mean over angles "
                                         f"{m[6]} deg instead of {common} deg")
+        nts = sorted({m[7] for m in used})
+        if len(nts) > 1:
+            out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: the Eq. 6 fit mixes resolutions: "
+                                + ", ".join(f"N_t={m[7]} at R={m[1]:g} cm" for m in used))
+        left = [m for m in means if m[0] == mv and not m[8]]
+        if left:
+            out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: {len(left)} Shoemaker mean(s) at other "
+                                f"resolutions not in the Eq. 6 fit (e.g. N_t={left[0][7]} at R={left[0][1]:g} cm)")
 
-    # --- per (material, velocity): Eq. 6, s, ejection ---------------------------------------
-    runs_mv = {}
+    # --- per (material, velocity): Eq. 6, s, ejection (runs at the resolutions in the fit) ---
     mats = results["material"].values.astype(str)
     vels = results["velocity"].values
+    radii_all = results["target_radius"].values
+    nt_all = results["n_target_particles"].values
+    run_in_law = np.zeros(n_all, dtype=bool)
     for mv in laws_keys:
-        runs_mv[mv] = np.flatnonzero((mats == mv[0]) & (np.abs(vels - mv[1]) <= 1e-6 * mv[1]))
-    for mv in laws_keys:
-        idx = runs_mv[mv]
-        rho = float(np.median(mt[idx] / (4.0 / 3.0 * math.pi * results["target_radius"].values[idx] ** 3)))
-        m = [x for x in means if x[0] == mv]
+        in_mv = (mats == mv[0]) & (np.abs(vels - mv[1]) <= 1e-6 * mv[1])
+        m = [x for x in means if x[0] == mv and x[8]]
+        sel_runs = np.zeros(n_all, dtype=bool)
+        for x in m:
+            sel_runs |= in_mv & (np.abs(radii_all - x[1]) <= 1e-6 * x[1]) & (nt_all == x[7])
+        if not sel_runs.any():  # no usable mean at all: every run of (material, velocity)
+            sel_runs = in_mv
+        run_in_law |= sel_runs
+        idx = np.flatnonzero(sel_runs)
+        rho = float(np.median(mt[idx] / (4.0 / 3.0 * math.pi * radii_all[idx] ** 3)))
         r = np.array([x[1] for x in m])
         qb = np.array([x[2] for x in m])
         sb = np.array([x[3] for x in m])
@@ -160,15 +226,22 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
                                                  s=sl["s"] if np.isfinite(sl["s"]) else None)
             except ValueError as exc:
                 out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: Eq. 6 not fitted ({exc})")
-        out.ejection[mv] = fit_ejection_speed(results["target_radius"].values[idx], f_all[idx],
+        out.ejection[mv] = fit_ejection_speed(radii_all[idx], f_all[idx],
                                               results["largest_remnant_speed"].values[idx], mt[idx])
-    out.dataset = _to_dataset(results, out, means, laws_keys, method, f_sigma)
+        nt_of_r = {x[1]: x[7] for x in m}
+        out.ejection[mv]["n_target"] = ("radius", np.array(
+            [nt_of_r.get(float(R), int(np.max(nt_all[idx][np.abs(radii_all[idx] - R) <= 1e-6 * R])))
+             for R in out.ejection[mv].radius.values], dtype=np.int64),
+            {"units": "1", "long_name": "target particles of the runs fitted"})
+    out.run_qdstar, out.run_in_law = qstar_run, run_in_law
+    out.dataset = _to_dataset(results, out, means, laws_keys, method, f_sigma, runs, f_window)
     return out
 
 
-def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma) -> xr.Dataset:
+def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma, runs, f_window) -> xr.Dataset:
     th = out.thresholds
     A = _attrs
+    in_law = {(m[0], m[1], m[7]) for m in means if m[8]}
     v = {
         "threshold_material": ("threshold", np.array([k[0] for k, _ in th], dtype=object), A("1", "target material")),
         "threshold_velocity": ("threshold", np.array([float(k[1]) for k, _ in th]), A("cm s-1", "impact speed")),
@@ -192,7 +265,20 @@ def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma) ->
                           A("1", "1 if the root lies inside the runs' Q range")),
         "status": ("threshold", np.array([f.status for _, f in th], dtype=object),
                    A("1", "ok or the flags of the parabola fit")),
-        "n_runs": ("threshold", np.array([f.n_runs for _, f in th], dtype=np.int64), A("1", "runs in the group")),
+        "threshold_n_target": ("threshold", np.array([int(k[4]) for k, _ in th], dtype=np.int64),
+                               A("1", "target particles (n_target_particles) of the group")),
+        "n_runs": ("threshold", np.array([sel[2] for sel in out.selections], dtype=np.int64),
+                   A("1", "runs in the group")),
+        "n_runs_used": ("threshold", np.array([f.n_runs for _, f in th], dtype=np.int64),
+                        A("1", "runs the parabola was fitted to")),
+        "selection": ("threshold", np.array([sel[0] for sel in out.selections], dtype=object),
+                      A("1", "how the fitted runs were chosen: window, outside_window, nearest "
+                             "(qdstar.parabola.select_runs) or all")),
+        "runs_used": ("threshold", np.array([sel[3] for sel in out.selections], dtype=object),
+                      A("1", "run_id of the fitted runs, space-separated")),
+        "threshold_in_law": ("threshold", np.array([int(((k[0], float(k[1])), float(k[2]), int(k[4])) in in_law)
+                                                    for k, _ in th], dtype=np.int8),
+                             A("1", "1 if the group is at the resolution used in the Eq. 6 fit at its radius")),
     }
     v.update({
         "mean_material": ("mean", np.array([m[0][0] for m in means], dtype=object), A("1", "target material")),
@@ -204,6 +290,11 @@ def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma) ->
         "mbar_lif_star": ("mean", np.array([m[4] for m in means]), A("1", "Shoemaker mean of M_lif*/M_pb")),
         "n_angles": ("mean", np.array([m[5] for m in means], dtype=np.int64), A("1", "angles in the mean")),
         "angles_used": ("mean", np.array([m[6] for m in means], dtype=object), A("degree", "angles in the mean")),
+        "mean_n_target": ("mean", np.array([m[7] for m in means], dtype=np.int64),
+                          A("1", "target particles (n_target_particles) of the mean's groups")),
+        "mean_in_law": ("mean", np.array([int(m[8]) for m in means], dtype=np.int8),
+                        A("1", "1 if the mean is in the Eq. 6 fit (finest resolution with the most angles "
+                               "at its radius)")),
     })
     lk = [mv for mv in laws_keys]
 
@@ -228,6 +319,12 @@ def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma) ->
         "a_sigma": lawvar(u("a"), "1", "1-sigma error of a"),
         "b": lawvar(lambda lf, mv: lf.law.b, "1", "gravity exponent b of Eq. 6"),
         "b_sigma": lawvar(u("b"), "1", "1-sigma error of b"),
+        "law_n_target_min": ("law", np.array([min([m[7] for m in means if m[0] == mv and m[8]], default=-1)
+                                              for mv in lk], dtype=np.int64),
+                             A("1", "smallest n_target_particles among the means in the Eq. 6 fit")),
+        "law_n_target_max": ("law", np.array([max([m[7] for m in means if m[0] == mv and m[8]], default=-1)
+                                              for mv in lk], dtype=np.int64),
+                             A("1", "largest n_target_particles among the means in the Eq. 6 fit")),
         "rho": lawvar(lambda lf, mv: lf.law.rho, "g cm-3", "target density in Eq. 6 (from the runs)"),
         "r_weak": lawvar(lambda lf, mv: lf.r_weak, "cm", "radius of the weakest body, Eq. 7"),
         "r_weak_sigma": lawvar(lambda lf, mv: lf.r_weak_sigma, "cm", "1-sigma error of r_weak"),
@@ -263,6 +360,8 @@ def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma) ->
         "ejection_radius": ("ejection", np.concatenate([e.radius.values for _, e in ej]) if ej else np.zeros(0),
                             A("cm", "target radius R_pb")),
     })
+    v["ejection_n_target"] = ("ejection", np.concatenate([e["n_target"].values for _, e in ej]) if ej
+                              else np.zeros(0, dtype=np.int64), A("1", "target particles of the runs fitted"))
     for name in ("v0", "v1", "v0_sigma", "v1_sigma"):
         vals = np.concatenate([e[name].values for _, e in ej]) if ej else np.zeros(0)
         v[f"ejection_{name}"] = ("ejection", vals, A("cm s-1", ej[0][1][name].attrs["long_name"] if ej else name))
@@ -275,6 +374,8 @@ def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma) ->
         "references": "Benz & Asphaug (1999), Icarus 142, 5-20",
         "shoemaker_method": method,
         "f_sigma": "estimated" if f_sigma is None else float(f_sigma),
+        "run_selection": runs,
+        "f_window": [float(f_window[0]), float(f_window[1])],
         "synthetic": results.attrs.get("synthetic", "no"),
         "source_title": results.attrs.get("title", ""),
     })

@@ -1,6 +1,7 @@
 """The ``qdstar`` command line.
 
     qdstar fit RESULTS.nc [-o FIT.nc] [--plots DIR] [--method extend] [--f-sigma 0.05] [--bootstrap N]
+               [--runs bracket|all] [--f-window 0.3,0.7]
     qdstar threshold --material basalt --velocity 3km/s --radius 1km [--json]
     qdstar table [--json]
     qdstar validate RESULTS.nc
@@ -48,6 +49,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="Eq. 6 error scale: max (default with propagated errors), chi2, absolute")
     f.add_argument("--drop-flagged", action="store_true",
                    help="leave flagged parabola fits (not bracketed, root out of range) out of the means")
+    f.add_argument("--runs", default="bracket",
+                   help="runs per parabola: bracket (default: the three with f in the window bracketing 0.5, "
+                        "Section 4.1) or all (least squares through every run of a group)")
+    f.add_argument("--f-window", default="0.3,0.7", metavar="LO,HI",
+                   help="M_lr/M_pb window of --runs bracket (default 0.3,0.7)")
     f.add_argument("--json", action="store_true", help="print the fitted laws as JSON instead of tables")
 
     t = sub.add_parser("threshold", help="Qbar_D* of a published law at given radii")
@@ -197,6 +203,17 @@ def _cmd_fit(args) -> int:
 
     if args.error_scale is not None and args.error_scale not in ERROR_SCALES:
         raise ValueError(f"--error-scale={args.error_scale!r} is unknown; allowed: {', '.join(ERROR_SCALES)}")
+    from .campaign import RUNS
+
+    if args.runs not in RUNS:
+        raise ValueError(f"--runs={args.runs!r} is unknown; allowed: {', '.join(RUNS)}")
+    try:
+        f_window = tuple(float(x) for x in args.f_window.split(","))
+        ok = len(f_window) == 2 and 0 <= f_window[0] < 0.5 < f_window[1] <= 1
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ValueError(f"--f-window={args.f_window!r} must be LO,HI with 0 <= LO < 0.5 < HI <= 1")
     ds = read_results(args.results)
     problems = validate(ds)
     if problems:
@@ -204,7 +221,8 @@ def _cmd_fit(args) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         cf = fit_campaign(ds, method=args.method, f_sigma=f_sigma, bootstrap=args.bootstrap, seed=args.seed,
-                          error_scale=args.error_scale, check=False, drop_flagged=args.drop_flagged)
+                          error_scale=args.error_scale, check=False, drop_flagged=args.drop_flagged,
+                          runs=args.runs, f_window=f_window)
     for m in cf.messages:
         print(f"qdstar: warning: {m}", file=sys.stderr)
     if ds.attrs.get("synthetic") == "yes":
@@ -235,11 +253,15 @@ def _cmd_fit(args) -> int:
 
 def _print_thresholds(cf) -> None:
     ds = cf.dataset
-    print("Shoemaker-mean thresholds per radius (erg/g, 1-sigma), method", ds.attrs["shoemaker_method"])
-    print(f"{'material':<8} {'v(km/s)':>7} {'R (m)':>10} {'Qbar_D*':>11} {'+-':>9} {'Mlif*/Mpb':>9} {'angles':>16}")
+    print("Shoemaker-mean thresholds per radius (erg/g, 1-sigma), method", ds.attrs["shoemaker_method"],
+          "; runs per parabola:", ds.attrs["run_selection"], "; * = in the Eq. 6 fit")
+    print(f"{'material':<8} {'v(km/s)':>7} {'R (m)':>10} {'N_t':>8} {'Qbar_D*':>11} {'+-':>9} {'Mlif*/Mpb':>9} "
+          f"{'angles':>16}")
     for i in range(ds.sizes["mean"]):
+        star = "*" if ds.mean_in_law.values[i] else " "
         print(f"{ds.mean_material.values[i]:<8} {ds.mean_velocity.values[i] / 1e5:>7.3g} "
-              f"{ds.mean_radius.values[i] / 1e2:>10.4g} {ds.qbar_dstar.values[i]:>11.4g} "
+              f"{ds.mean_radius.values[i] / 1e2:>10.4g} {ds.mean_n_target.values[i]:>8d} "
+              f"{ds.qbar_dstar.values[i]:>11.4g}{star}"
               f"{ds.qbar_dstar_sigma.values[i]:>9.2g} {ds.mbar_lif_star.values[i]:>9.3f} {ds.angles_used.values[i]:>16}")
     print()
 

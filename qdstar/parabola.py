@@ -34,7 +34,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["ThresholdFitWarning", "ThresholdFit", "fit_threshold"]
+__all__ = ["ThresholdFitWarning", "ThresholdFit", "fit_threshold", "select_runs", "SELECTIONS"]
+
+#: outcomes of :func:`select_runs` (see its docstring)
+SELECTIONS = ("window", "outside_window", "nearest")
 
 
 class ThresholdFitWarning(UserWarning):
@@ -231,3 +234,62 @@ def fit_threshold(Q, f, m_lif=None, *, target: float = 0.5, f_sigma: float | Non
         f_sigma=fs,
         messages=tuple(msgs),
     )
+
+
+def select_runs(Q, f, *, f_window=(0.3, 0.7), target: float = 0.5) -> tuple[np.ndarray, str]:
+    """The three runs of a group to fit, by the rule of Section 4.1 (indices into ``Q``, ``f``).
+
+    Benz & Asphaug fit three runs "generally in the range 0.3-0.7" that bracket f = 0.5.  Rule:
+
+    1. ``"window"``: among the runs with ``f_window[0] <= f <= f_window[1]``: the run closest to
+       ``target`` with f <= target, the run closest to ``target`` with f >= target (another run;
+       a run at exactly f = target brackets on its own), then the next closest to ``target`` of the
+       remaining ones.  Needs three such runs with distinct Q and a bracket.
+    2. ``"outside_window"``: the same rule over all runs of the group, when 1 is impossible.
+    3. ``"nearest"``: no run on one side of ``target``: the three runs closest to ``target``.
+
+    Closeness is |f - target|; ties go to the smaller Q, then the earlier index.  Runs whose Q
+    equals (to 1e-12 relative) that of a run already chosen are skipped (a parabola needs three
+    distinct Q).  Q in erg/g, f = M_lr / M_pb.  Returns (sorted indices, rule used); fewer than
+    three indices only when the group has fewer than three distinct Q.
+    """
+    q = np.asarray(Q, dtype=float)
+    fr = np.asarray(f, dtype=float)
+    if q.ndim != 1 or fr.shape != q.shape:
+        raise ValueError(f"Q and f must be 1-D of equal length, got shapes {q.shape} and {fr.shape}")
+    lo, hi = float(f_window[0]), float(f_window[1])
+    if not (0.0 <= lo < target < hi <= 1.0):
+        raise ValueError(f"f_window={tuple(f_window)!r} is not allowed; need 0 <= lo < {target} < hi <= 1")
+    order = sorted(range(q.size), key=lambda i: (abs(fr[i] - target), q[i], i))
+
+    def distinct(i, chosen):
+        return all(abs(q[i] - q[j]) > 1e-12 * max(abs(q[i]), abs(q[j])) for j in chosen)
+
+    def bracket(cand):
+        below = [i for i in cand if fr[i] <= target]
+        above = [i for i in cand if fr[i] >= target]
+        if not below or not above:
+            return None
+        chosen = [below[0]]
+        if fr[below[0]] != target:
+            rest = [i for i in above if i != below[0] and distinct(i, chosen)]
+            if not rest:
+                return None
+            chosen.append(rest[0])
+        for i in cand:
+            if len(chosen) == 3:
+                break
+            if i not in chosen and distinct(i, chosen):
+                chosen.append(i)
+        return chosen if len(chosen) == 3 else None
+
+    inside = [i for i in order if lo <= fr[i] <= hi]
+    for cand, rule in ((inside, "window"), (order, "outside_window")):
+        chosen = bracket(cand)
+        if chosen is not None:
+            return np.array(sorted(chosen), dtype=np.int64), rule
+    chosen = []
+    for i in order:
+        if len(chosen) < 3 and distinct(i, chosen):
+            chosen.append(i)
+    return np.array(sorted(chosen), dtype=np.int64), "nearest"

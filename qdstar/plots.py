@@ -78,7 +78,8 @@ def campaign_figures(results, cf, outdir) -> list[Path]:
         lf = cf.laws.get((mat, vel))
 
         # Figs. 2-7 -------------------------------------------------------------------------
-        th = (ds.threshold_material.values.astype(str) == mat) & np.isclose(ds.threshold_velocity.values, vel)
+        th = ((ds.threshold_material.values.astype(str) == mat) & np.isclose(ds.threshold_velocity.values, vel)
+              & (ds.threshold_in_law.values == 1))
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
         angles = np.unique(ds.threshold_angle.values[th])
         for k, a in enumerate(angles):
@@ -86,7 +87,8 @@ def campaign_figures(results, cf, outdir) -> list[Path]:
             order = np.argsort(ds.threshold_radius.values[m])
             ax.plot(ds.threshold_radius.values[m][order], ds.q_dstar.values[m][order], "-" + _MARKERS[k % 11],
                     ms=4, lw=0.8, alpha=0.7, label=f"Q_D*({a:g} deg)")
-        mm = (ds.mean_material.values.astype(str) == mat) & np.isclose(ds.mean_velocity.values, vel)
+        mm = ((ds.mean_material.values.astype(str) == mat) & np.isclose(ds.mean_velocity.values, vel)
+              & (ds.mean_in_law.values == 1))
         ax.errorbar(ds.mean_radius.values[mm], ds.qbar_dstar.values[mm], yerr=ds.qbar_dstar_sigma.values[mm],
                     fmt="ks", ms=6, capsize=2, label="Shoemaker mean")
         rr = np.logspace(np.log10(ds.mean_radius.values[mm].min() / 2), np.log10(ds.mean_radius.values[mm].max() * 2), 200)
@@ -103,15 +105,8 @@ def campaign_figures(results, cf, outdir) -> list[Path]:
         plt.close(fig)
 
         # Figs. 9-10 ------------------------------------------------------------------------
-        runs = (mats == mat) & np.isclose(vels, vel)
-        qstar_of_run = np.full(results.sizes["run"], np.nan)
-        for (key, fit) in cf.thresholds:
-            if key[0] != mat or not np.isclose(float(key[1]), vel):
-                continue
-            m = runs & np.isclose(results.target_radius.values, float(key[2])) & \
-                np.isclose(results.angle.values, float(key[3]))
-            qstar_of_run[m] = fit.q_dstar
-        x = results.Q.values / qstar_of_run
+        runs = (mats == mat) & np.isclose(vels, vel) & cf.run_in_law  # resolutions of the Eq. 6 fit
+        x = results.Q.values / cf.run_qdstar
         f = results.largest_remnant_mass.values / mt_all
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
         radii = np.unique(results.target_radius.values[runs])

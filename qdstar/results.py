@@ -66,10 +66,14 @@ REQUIRED = (
 #: fill values of the optional variables when a record lacks them.
 _DEFAULTS = {"n_target_particles": -1, "n_impactor_particles": -1, "seed": -1,
              "end_time": math.nan, "wall_time": math.nan}
-#: variables that identify a run (two entries with the same key are duplicates).
-KEY = ("material", "velocity", "target_radius", "angle", "impactor_mass", "seed")
-#: variables that define one Q_D* determination (Section 4.1: >= 3 runs varying impactor mass).
-GROUP = ("material", "velocity", "target_radius", "angle")
+#: variables that identify a run (two entries with the same key are duplicates).  The particle
+#: counts are part of it: the same scene at several resolutions (a convergence study) is several runs.
+KEY = ("material", "velocity", "target_radius", "angle", "impactor_mass", "seed",
+       "n_target_particles", "n_impactor_particles")
+#: variables that define one Q_D* determination (Section 4.1: >= 3 runs varying impactor mass) at
+#: one target resolution.  ``n_impactor_particles`` is not part of it: with an impactor resolved at
+#: the target's spacing it changes with the impactor mass inside a group.
+GROUP = ("material", "velocity", "target_radius", "angle", "n_target_particles")
 
 #: relative tolerance of the check Q == m_p v^2 / (2 M_pb).
 _Q_RTOL = 1e-6
@@ -77,7 +81,8 @@ _Q_RTOL = 1e-6
 
 def _run_id(rec: dict) -> str:
     return (f"{rec['material']}_v{rec['velocity'] / 1e5:.6g}kms_R{rec['target_radius']:.6g}cm_"
-            f"a{rec['angle']:.6g}_mp{rec['impactor_mass']:.6g}g_s{int(rec.get('seed', -1))}")
+            f"a{rec['angle']:.6g}_mp{rec['impactor_mass']:.6g}g_s{int(rec.get('seed', -1))}"
+            f"_Nt{int(rec.get('n_target_particles', -1))}_Ni{int(rec.get('n_impactor_particles', -1))}")
 
 
 def results_dataset(records, attrs: dict | None = None) -> xr.Dataset:
@@ -246,7 +251,7 @@ def _quantise(x: np.ndarray) -> np.ndarray:
 def group_indices(ds: xr.Dataset, by=GROUP) -> list[tuple[tuple, np.ndarray]]:
     """Indices of the runs in each group of equal ``by`` values.
 
-    Strings must be equal; floats are compared after rounding to a relative step of 2^-20
+    Strings and integers must be equal; floats are compared after rounding to a relative step of 2^-20
     (~1e-6), so values written with a few digits of round-off fall into one group.  Returns a
     list of (key, indices), key = tuple of the group's values (first member's), sorted by key.
     O(n) in the number of runs.
@@ -254,7 +259,12 @@ def group_indices(ds: xr.Dataset, by=GROUP) -> list[tuple[tuple, np.ndarray]]:
     cols = []
     for v in by:
         vals = ds[v].values
-        cols.append(vals.astype(str) if vals.dtype.kind in "OUS" else _quantise(vals))
+        if vals.dtype.kind in "OUS":
+            cols.append(vals.astype(str))
+        elif vals.dtype.kind in "iub":
+            cols.append(vals)  # integers (particle counts, seeds): exact
+        else:
+            cols.append(_quantise(vals))
     groups: dict[tuple, list] = {}
     for i, key in enumerate(zip(*[c.tolist() for c in cols])):
         groups.setdefault(key, []).append(i)
@@ -268,11 +278,12 @@ def validate(ds: xr.Dataset, min_group_size: int = 3) -> list[str]:
     """Problems of a results Dataset, one line each (an empty list means valid).
 
     Checks: missing variables and ``run`` dimension, wrong ``units`` attributes, NaNs and
-    infinities, duplicate run keys, non-positive radii/masses/speeds, angles outside [0, 90),
+    infinities, duplicate run keys (:data:`KEY`, particle counts included), non-positive
+    radii/masses/speeds, angles outside [0, 90),
     unknown materials (not in Tables I-II), masses of remnants above the target mass or negative,
     M_lif > M_lr, Q inconsistent with m_p v^2 / (2 M_pb) (relative 1e-6), and
-    (material, velocity, radius, angle) groups with fewer than ``min_group_size`` runs
-    (Section 4.1 needs three runs per Q_D*).
+    (material, velocity, radius, angle, n_target_particles) groups (:data:`GROUP`) with fewer than
+    ``min_group_size`` runs (Section 4.1 needs three runs per Q_D*, at each resolution).
     """
     problems: list[str] = []
     if "run" not in ds.dims:
@@ -347,15 +358,15 @@ def validate(ds: xr.Dataset, min_group_size: int = 3) -> list[str]:
         dups = [idx for _, idx in keys if idx.size > 1]
         if dups:
             shown = "; ".join("runs " + ", ".join(map(str, d)) for d in dups[:3])
-            problems.append(f"{len(dups)} duplicate run keys (material, velocity, target_radius, angle, "
-                            f"impactor_mass, seed): {shown}{' ...' if len(dups) > 3 else ''}")
+            problems.append(f"{len(dups)} duplicate run keys ({', '.join(KEY)}): "
+                            f"{shown}{' ...' if len(dups) > 3 else ''}")
     if set(GROUP) <= set(ds.variables) and min_group_size > 1:
         small = [(k, idx) for k, idx in group_indices(ds, GROUP) if idx.size < min_group_size]
         if small:
             k, idx = small[0]
             problems.append(
-                f"{len(small)} (material, velocity, radius, angle) groups have fewer than {min_group_size} runs, "
-                f"e.g. {k[0]} {float(k[1]) / 1e5:g} km/s R={float(k[2]):g} cm angle={float(k[3]):g} deg "
-                f"with {idx.size} run(s)"
+                f"{len(small)} (material, velocity, radius, angle, n_target_particles) groups have fewer than "
+                f"{min_group_size} runs, e.g. {k[0]} {float(k[1]) / 1e5:g} km/s R={float(k[2]):g} cm "
+                f"angle={float(k[3]):g} deg N_t={int(k[4])} with {idx.size} run(s)"
             )
     return problems
