@@ -9,13 +9,15 @@ from sph.neighbours import NeighbourList
 
 
 def _kdtree_pairs(x, h, factor=1.0):
+    """Reference: cKDTree ball query of radius factor (h_i + h_max), filtered to r < factor (h_i + h_j)."""
     tree = cKDTree(x)
     out = set()
-    hmax = h.max()
-    for i in range(len(x)):
-        for j in tree.query_ball_point(x[i], factor * (h[i] + hmax)):
-            if j != i and np.linalg.norm(x[i] - x[j]) < factor * (h[i] + h[j]):
-                out.add((i, j))
+    cand = tree.query_ball_point(x, factor * (h + h.max()), return_sorted=False)
+    for i, js in enumerate(cand):
+        js = np.asarray(js, dtype=np.int64)
+        r = np.linalg.norm(x[js] - x[i], axis=1)
+        keep = js[(r < factor * (h[i] + h[js])) & (js != i)]
+        out.update((i, int(j)) for j in keep)
     return out
 
 
