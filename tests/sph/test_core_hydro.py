@@ -239,3 +239,20 @@ def test_h_from_density_mode():
     sim.run(0.2, progress=False)
     assert np.allclose(p.h, 1.2 * p.m / p.rho)
     assert sod_l1(p.x[:, 0], p.rho, 0.2) < 0.02          # measured 0.0118 (0.0117 with evolved h)
+
+
+def test_diagnostics_energies_and_angular_momentum():
+    from qdstar.tables import material
+    from sph.diagnostics import compute
+    p = _blob(200, seed=9, solid=True)
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(p.n, 3, 3)) * 1e8
+    S = 0.5 * (A + A.transpose(0, 2, 1))
+    S -= np.trace(S, axis1=1, axis2=2)[:, None, None] * np.eye(3) / 3
+    p.S[:] = S
+    d = compute(p, [eos.tillotson("basalt")])
+    mu = material("basalt").shear_modulus
+    assert d["elastic_energy"] == pytest.approx(np.sum(p.m / p.rho * (S * S).sum(axis=(1, 2)) / (4 * mu)), rel=1e-12)
+    assert d["kinetic_energy"] == pytest.approx(0.5 * np.sum(p.m * (p.v ** 2).sum(axis=1)), rel=1e-12)
+    assert np.allclose(d["angular_momentum"], np.sum(p.m[:, None] * np.cross(p.x, p.v), axis=0), rtol=1e-12)
+    assert d["total_energy"] == pytest.approx(d["kinetic_energy"] + d["internal_energy"] + d["elastic_energy"])
