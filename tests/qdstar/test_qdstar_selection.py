@@ -69,13 +69,13 @@ def _records(q_ratio, f, qstar=1e6, radius=1e5, n_target=1000):
 def test_search_steps_distort_the_all_runs_parabola():
     """f = 1 / (1 + (Q/Q*)^2) (smooth, Q* = 1e6 erg/g): the driver's steps at Q/Q* = 0.1 ... 20 pull a
     least-squares parabola away from Q*, the three runs around f = 0.5 do not."""
-    x = np.array([0.1, 0.3, 0.85, 1.0, 1.2, 5.0, 20.0])
+    x = np.array([0.1, 0.3, 0.8, 1.1, 1.3, 5.0, 20.0])
     f = 1.0 / (1.0 + x**2)
     ds = results_dataset(_records(x, f))
     sel = fit_campaign(ds, f_sigma=0.02)
     full = fit_campaign(ds, f_sigma=0.02, runs="all")
     q_sel, q_all = sel.thresholds[0][1].q_dstar, full.thresholds[0][1].q_dstar
-    # parabola through x = 0.85, 1, 1.2 of a function with f''' bounded: error O(h^3) ~ 1e-3
+    # parabola through x = 0.8, 1.1, 1.3 (f = 0.61, 0.45, 0.37): interpolation error, measured 1.8e-4
     assert abs(q_sel / 1e6 - 1) < 5e-3
     assert abs(q_all / 1e6 - 1) > 0.1
     d = sel.dataset
