@@ -6,7 +6,11 @@
     kinetic_energy    sum m |v|^2 / 2                         erg
     internal_energy   sum m u                                 erg
     elastic_energy    sum (m/rho) S:S / (4 mu_mat)            erg  (0 without S or shear modulus)
-    total_energy      kinetic + internal + elastic            erg
+    total_energy      kinetic + internal                      erg
+
+The energy equation adds the deviatoric work S:epsdot/rho to u, so the elastic shear energy is
+already part of internal_energy: it is reported on its own for information and is NOT added again
+to total_energy (that would count it twice).
 """
 from __future__ import annotations
 
@@ -22,8 +26,8 @@ LONG_NAMES = {"t": "simulated time", "step": "step number", "dt": "last time ste
               "mass": "total mass", "momentum": "total linear momentum",
               "angular_momentum": "total angular momentum about the origin",
               "kinetic_energy": "total kinetic energy", "internal_energy": "total internal energy",
-              "elastic_energy": "total elastic (shear strain) energy",
-              "total_energy": "kinetic + internal + elastic energy", "wall_time": "wall-clock time"}
+              "elastic_energy": "total elastic (shear strain) energy, contained in internal_energy",
+              "total_energy": "kinetic + internal energy (elastic energy is contained in internal)", "wall_time": "wall-clock time"}
 
 
 @njit(parallel=True, cache=True)
@@ -68,5 +72,5 @@ def compute(p, materials=()) -> dict:
                        for mat in materials])
         el = float(_elastic(p.m, p.rho, p.S, mu[p.mat]).sum())
     d["elastic_energy"] = el
-    d["total_energy"] = d["kinetic_energy"] + d["internal_energy"] + el
+    d["total_energy"] = d["kinetic_energy"] + d["internal_energy"]
     return d

@@ -255,4 +255,4 @@ def test_diagnostics_energies_and_angular_momentum():
     assert d["elastic_energy"] == pytest.approx(np.sum(p.m / p.rho * (S * S).sum(axis=(1, 2)) / (4 * mu)), rel=1e-12)
     assert d["kinetic_energy"] == pytest.approx(0.5 * np.sum(p.m * (p.v ** 2).sum(axis=1)), rel=1e-12)
     assert np.allclose(d["angular_momentum"], np.sum(p.m[:, None] * np.cross(p.x, p.v), axis=0), rtol=1e-12)
-    assert d["total_energy"] == pytest.approx(d["kinetic_energy"] + d["internal_energy"] + d["elastic_energy"])
+    assert d["total_energy"] == pytest.approx(d["kinetic_energy"] + d["internal_energy"])  # elastic is inside u
