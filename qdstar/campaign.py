@@ -120,7 +120,7 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
             sel, rule = select_runs(q_all[idx], f_all[idx], f_window=f_window)
             use = idx[sel]
             if rule != "window":
-                fallbacks.setdefault((key[0], float(key[1])), []).append((label, rule))
+                fallbacks.setdefault((key[0], float(key[1])), []).append((label, rule, idx.size))
         fit = fit_threshold(q_all[use], f_all[use], lif_all[use], f_sigma=f_sigma, label=label, warn=False)
         out.thresholds.append((key, fit))
         out.selections.append((rule, use, idx.size, " ".join(run_ids[use])))
@@ -131,12 +131,14 @@ def fit_campaign(results: xr.Dataset, *, method: str = "extend", f_sigma: float 
     for key, _ in rows:
         n_groups_mv[(key[0], float(key[1]))] = n_groups_mv.get((key[0], float(key[1])), 0) + 1
     for mv, fb in fallbacks.items():
-        n_out = sum(1 for _, r in fb if r == "outside_window")
+        n_out = sum(1 for _, r, _ in fb if r == "outside_window")
         n_near = len(fb) - n_out
+        n_three = sum(1 for *_, n in fb if n == 3)
         out.messages.append(
             f"{mv[0]} {mv[1] / 1e5:g} km/s: {len(fb)} of {n_groups_mv[mv]} groups lack three runs with f in "
-            f"[{f_window[0]:g}, {f_window[1]:g}] bracketing f = 0.5; fitted instead the runs nearest f = 0.5 "
-            f"bracketing it ({n_out}) or, with no bracket, the three nearest ({n_near}); e.g. {fb[0][0]}")
+            f"[{f_window[0]:g}, {f_window[1]:g}] bracketing f = 0.5 ({n_three} of them have only three runs); "
+            f"fitted instead the runs nearest f = 0.5 bracketing it ({n_out}) or, with no bracket, the three "
+            f"nearest ({n_near}); e.g. {fb[0][0]}")
 
     # --- per (material, velocity, n_target, radius): Shoemaker mean ------------------------
     means = []

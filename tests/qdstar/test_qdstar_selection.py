@@ -216,3 +216,15 @@ def test_bad_selection_arguments(args, text, tmp_path):
     assert r.returncode != 0
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr and text in lines[0], r.stderr
+
+
+def test_fallback_is_one_warning_line_and_recorded():
+    # f = 0.75, 0.5, 0.25: three runs, one on each side outside the window; fitted all the same
+    x = np.array([1 / 3, 1.0, 5 / 3])
+    recs = _records(x, 0.5 - 0.375 * (x - 1)) + _records(x, 0.5 - 0.375 * (x - 1), radius=3e5)
+    cf = fit_campaign(results_dataset(recs))
+    assert list(cf.dataset.selection.values) == ["outside_window"] * 2
+    lines = [m for m in cf.messages if "lack three runs" in m]
+    assert len(lines) == 1 and "2 of 2 groups" in lines[0] and "2 of them have only three runs" in lines[0]
+    # Eq. 8 is linear: the parabola through the three runs is exact
+    assert [f.q_dstar for _, f in cf.thresholds] == pytest.approx([1e6, 1e6], rel=1e-9)
