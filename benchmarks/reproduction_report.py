@@ -41,6 +41,7 @@ import numpy as np
 import xarray as xr
 
 from qdstar.campaign import fit_campaign
+from qdstar.fitting import fit_threshold_law
 from qdstar.laws import published_law
 from qdstar.parabola import fit_threshold, select_runs
 from qdstar.results import GROUP, group_indices, merge_results, read_results, validate
@@ -215,6 +216,7 @@ class Report:
     wall_per_run: tuple = ()
     synthetic: bool = False
     extra_groups: list = field(default_factory=list)  # groups in the data but not in the design
+    angle_laws: dict = field(default_factory=dict)    # angle -> Eq. 6 fit of Q_D*(alpha, R) (>= 4 radii done)
 
 
 def _angle_factor(angle: float) -> float:
@@ -320,6 +322,24 @@ def analyse(results: xr.Dataset | None, design: Design, *, f_sigma: float = 0.05
         elif sl:
             rep.law = {"s": sl.get("s", math.nan), "s_sigma": sl.get("s_sigma", math.nan),
                        "n_radii": len(complete)}
+    if rep.law is None or not np.isfinite(rep.law.get("s", math.nan)):
+        sl = next((v for k, v in cf.slopes.items() if k[0] == design.material and close(k[1], design.velocity)), {})
+        rep.law = dict(rep.law or {"n_radii": len(complete)})
+        rep.law.update(s=sl.get("s", math.nan), s_sigma=sl.get("s_sigma", math.nan), s_from_done=True)
+    # Eq. 6 through the Q_D* of one angle: a and b, and R_weak (which depends on B/Q0 only), are
+    # unchanged by an angle factor that does not depend on R, so they compare with Table III directly
+    rho = float(np.median(sub.target_mass.values / (4.0 / 3.0 * math.pi * sub.target_radius.values ** 3)))
+    for a in design.angles:
+        gs = [g for g in rep.groups if g.angle == a and g.status == "done"]
+        if len(gs) >= 4:
+            sig = np.array([g.q_dstar_sigma for g in gs])
+            try:
+                rep.angle_laws[a] = fit_threshold_law(
+                    np.array([g.radius for g in gs]), np.array([g.q_dstar for g in gs]), rho=rho,
+                    sigma=sig if np.all(np.isfinite(sig) & (sig > 0)) else None,
+                    material=design.material, velocity=design.velocity)
+            except ValueError as exc:
+                rep.messages.append(f"Eq. 6 through the {a:g}-deg Q_D* not fitted ({exc})")
     rep.means = [_mean_row(R, design, rep, rep.fit_law if R in complete else None) for R in design.radii]
     return rep
 
@@ -589,6 +609,23 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
         w(f"| ours | pending: {n_c} radii with all angles, Eq. 6 needs >= 4 | | | | "
           f"{_pm(lw.get('s', math.nan), lw.get('s_sigma', math.nan), '.2f')} | | {n_c} |")
     w("")
+    if lw.get("s_from_done"):
+        w("(s: from the Eq. 8 line fits of all done groups, since no radius has all angles yet.)")
+        w("")
+    if rep.angle_laws:
+        w("Eq. 6 through the Q_D* of a single angle (>= 4 radii done).  An angle factor independent of R "
+          "scales Q0 and B alike, so a, b and R_weak (Eq. 7 depends on B/Q0 only) compare with the paper's "
+          "Shoemaker-mean law directly; Q0 and B do not:")
+        w("")
+        w("| angle (deg) | radii | Q0 (erg/g) | B (erg cm^3/g^2) | a | b | R_weak (m) |")
+        w("|---|---|---|---|---|---|---|")
+        w(f"| paper (mean) | 8 | {pub.Q0:.3g} | {pub.B:.3g} | {pub.a:.2f} | {pub.b:.2f} | {rep.paper['r_weak_eq7'] / 100:.0f} |")
+        for a, lf in rep.angle_laws.items():
+            U = lf.law.uncertainties
+            n = sum(1 for g in rep.groups if g.angle == a and g.status == "done")
+            w(f"| {a:g} | {n} | {_pm(lf.law.Q0, U['Q0'])} | {_pm(lf.law.B, U['B'])} | {_pm(lf.law.a, U['a'], '.3f')} | "
+              f"{_pm(lf.law.b, U['b'], '.3f')} | {_pm(lf.r_weak / 100, lf.r_weak_sigma / 100, '.0f')} |")
+        w("")
     w("Table IV (Eq. 7, radius of the weakest body):")
     w("")
     w("| | R_weak (m) | density used (g/cm^3) |")
@@ -686,6 +723,9 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
     if "Q0" in lw:
         w(f"- Eq. 6: a = {lw['a']:.3f} (paper {pub.a}), b = {lw['b']:.3f} (paper {pub.b}); R_weak = "
           f"{lw['r_weak'] / 100:.0f} m (paper {rep.paper['r_weak_table4'] / 100:.0f} m).")
+    for a, lf in rep.angle_laws.items():
+        w(f"- Eq. 6 through the {a:g}-deg values: a = {lf.law.a:.3f} (paper {pub.a}), b = {lf.law.b:.3f} "
+          f"(paper {pub.b}), R_weak = {lf.r_weak / 100:.0f} m (paper {rep.paper['r_weak_table4'] / 100:.0f} m).")
     if np.isfinite(lw.get("s", math.nan)):
         w(f"- Eq. 8 slope s = {lw['s']:.2f} +- {lw['s_sigma']:.2f} (paper {pub.s}).")
     for a in d.angles:
@@ -693,8 +733,9 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
         if len(gs) >= 2:
             r = [g.ratio for g in gs]
             w(f"- at {a:g} deg, Q_D*/Qbar_D* runs from {r[0]:.2f} at {_rlabel(gs[0].radius)} to {r[-1]:.2f} at "
-              f"{_rlabel(gs[-1].radius)}" + (" (rises with R: our gravity-regime targets are relatively stronger)"
-                                             if r[-1] > r[0] else " (falls with R)") + ".")
+              f"{_rlabel(gs[-1].radius)}" + (" (rises with R: our large targets are relatively harder to disperse)"
+                                             if r[-1] > 1.2 * r[0] else " (falls with R)" if r[-1] < r[0] / 1.2
+                                             else " (within 20 %: the same shape as the paper's law)") + ".")
     prov = [g for g in rep.groups if g.status != "done" and np.isfinite(g.provisional)]
     if prov:
         w("- provisional (pending groups, section 1): " + ", ".join(

@@ -99,3 +99,16 @@ def test_bad_config_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="config="):
         rr.design_from_toml(tmp_path / "nope.toml")
     assert rr.main(["--config", str(tmp_path / "nope.toml"), "--out", str(tmp_path)]) == 2
+
+
+def test_single_angle_eq6_fit_recovers_the_exponents_and_r_weak():
+    """At one angle the angle factor scales Q0 and B alike: a, b and R_weak are the law's."""
+    ds = _campaign()
+    rep = rr.analyse(ds.isel(run=np.flatnonzero(ds.angle.values == 45.0)), DESIGN)
+    assert sum(g.status == "done" for g in rep.groups) == 8 and rep.law.get("Q0") is None
+    lf = rep.angle_laws[45.0]
+    assert lf.law.a == pytest.approx(PUB.a, abs=0.05)
+    assert lf.law.b == pytest.approx(PUB.b, abs=0.05)
+    assert lf.r_weak == pytest.approx(PUB.r_weak(), rel=0.2)
+    g45 = per_angle_threshold(PUB, 1.0, PAPER_ANGLES)[PAPER_ANGLES.index(45.0)] / PUB.qdstar(1.0)
+    assert lf.law.Q0 / PUB.Q0 == pytest.approx(g45, rel=0.2)  # Q0 carries the angle factor
