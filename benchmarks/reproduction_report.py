@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import shutil
 import sys
 import tempfile
 import tomllib
@@ -217,6 +216,7 @@ class Report:
     synthetic: bool = False
     extra_groups: list = field(default_factory=list)  # groups in the data but not in the design
     angle_laws: dict = field(default_factory=dict)    # angle -> Eq. 6 fit of Q_D*(alpha, R) (>= 4 radii done)
+    driver_check: str = ""                            # comparison with the driver's <stem>_qdstar.nc
 
 
 def _angle_factor(angle: float) -> float:
@@ -571,6 +571,9 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
     if rep.extra_groups:
         w(f"Groups in the data outside the design (not used): {len(rep.extra_groups)}.")
         w("")
+    if rep.driver_check:
+        w(rep.driver_check)
+        w("")
     w("'provisional Q_D*': for a pending group whose runs already bracket f = 0.5 but not with three runs in "
       "0.3-0.7, the root of the parabola through the three runs `qdstar.parabola.select_runs` picks outside "
       "the window (its fallback rule); not a final value, not used in any mean or fit.")
@@ -781,6 +784,29 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
     return "\n".join(L) + "\n"
 
 
+def driver_check(rep: Report, path: Path) -> str:
+    """One line comparing our Q_D* with the sph driver's ``<stem>_qdstar.nc`` (written at the campaign's end)."""
+    if not path.is_file():
+        return ""
+    try:
+        with xr.open_dataset(path) as f:
+            q = f.load()
+    except (OSError, ValueError) as exc:
+        return f"`{_rel(path)}` not readable ({exc})"
+    rel, n_nc = [], 0
+    for i in range(q.sizes.get("group", 0)):
+        g = next((g for g in rep.groups if np.isclose(g.radius, float(q.target_radius.values[i]), rtol=1e-6)
+                  and np.isclose(g.angle, float(q.angle.values[i]))), None)
+        if g is None:
+            continue
+        if int(q.converged.values[i]) != 1:
+            n_nc += 1
+        elif np.isfinite(g.q_dstar):
+            rel.append(abs(g.q_dstar / float(q.qdstar.values[i]) - 1.0))
+    return (f"Check against the driver's `{_rel(path)}`: {len(rel)} groups compared, largest relative difference "
+            f"of Q_D* {max(rel) if rel else math.nan:.1e}; {n_nc} groups not converged by the driver.")
+
+
 def _write_atomic(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
@@ -802,6 +828,8 @@ def run(results: Path | None, out: Path, *, config: Path = DEFAULT_CONFIG, runs_
     ds, notes = load_results(results, runs_dir)
     rep = analyse(ds, design)
     rep.notes = notes
+    if results is not None:
+        rep.driver_check = driver_check(rep, results.with_name(f"{results.stem}_qdstar.nc"))
     files = make_figures(rep, out / FIG_SUBDIR)
     md = out / "reproduction.md"
     _write_atomic(md, render_markdown(rep, files, out, command, notes or ["no runs"], convergence_md, qdstar_md))

@@ -112,3 +112,23 @@ def test_single_angle_eq6_fit_recovers_the_exponents_and_r_weak():
     assert lf.r_weak == pytest.approx(PUB.r_weak(), rel=0.2)
     g45 = per_angle_threshold(PUB, 1.0, PAPER_ANGLES)[PAPER_ANGLES.index(45.0)] / PUB.qdstar(1.0)
     assert lf.law.Q0 / PUB.Q0 == pytest.approx(g45, rel=0.2)  # Q0 carries the angle factor
+
+
+def test_driver_check_reads_the_driver_file(tmp_path):
+    """The report compares its Q_D* with <stem>_qdstar.nc (here a stand-in 1 % above ours)."""
+    import xarray as xr
+
+    from qdstar.results import write_results
+
+    ds = _campaign()
+    sub = ds.isel(run=np.flatnonzero(ds.angle.values == 45.0))
+    write_results(sub, tmp_path / "results.nc")
+    rep = rr.analyse(sub, DESIGN)
+    done = [g for g in rep.groups if g.status == "done"]
+    conv = np.ones(len(done), dtype=np.int64)
+    conv[0] = 0
+    xr.Dataset({"target_radius": ("group", [g.radius for g in done]), "angle": ("group", [g.angle for g in done]),
+                "qdstar": ("group", [1.01 * g.q_dstar for g in done]), "converged": ("group", conv)}
+               ).to_netcdf(tmp_path / "results_qdstar.nc")
+    rep2, md = rr.run(tmp_path / "results.nc", tmp_path / "out", design=DESIGN, runs_dir=None)
+    assert "7 groups compared, largest relative difference of Q_D* 9.9e-03; 1 groups not converged" in md.read_text()
