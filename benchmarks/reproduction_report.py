@@ -703,8 +703,8 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
               f"{_e(ours.q_dstar) if ours else 'pending'} | {_e(ours.q_dstar / q4, '.2f') if ours else '-'} | "
               f"{r.get('group wall (s)')} |")
         w("")
-    w("A gravity-regime resolution study (three resolutions at 10 km) has not been run: at 1e4 particles one "
-      "group took ~1700 s of worker time under load, and the 2 cores are given to the campaign.")
+    w("These files hold no gravity-regime resolution study (three resolutions at 10 km); at 1e4 particles one "
+      "10 km group took ~1700 s of worker time under load, and the 2 cores were given to the campaign.")
     w("")
 
     # (5) differences
@@ -766,7 +766,7 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
       "column 'x angle factor' that differ from those of the Shoemaker means measure that assumption.")
     w("4. *Lattice noise.* With ~5000 particles on a lattice the outcome of one run scatters by a few per cent in "
       "f between seeds (one seed per group here); the parabola turns an error of 0.03-0.05 in f into ~5-10 % in "
-      "Q_D*.  Test: the same group with seeds 2 and 3 (the paper ran three runs, one seed).")
+      "Q_D*.  Test: the same group with seeds 2 and 3.")
     w("5. *The damage cut.* Intact fragments are friends-of-friends of particles with D < 0.9 "
       "(`docs/scenes_and_analysis.md`); M_lif*/M_pb (Fig. 11 style) depends directly on that cut, and M_lr "
       "through the rigid units of the bound-aggregate search.  Test: re-analyse the final states with cuts "
