@@ -11,7 +11,9 @@ Solver options (keys of ``ImpactSpec.options`` that are not scene-builder keywor
     1994-1999 Benz & Asphaug runs had none; fracture removes the tension that drives the tensile
     instability);
 ``courant`` (0.3), ``correction`` (False: no linear-consistency matrix on gradv),
-``plastic`` (True: von Mises yielding), ``gravity_analysis`` (True: bound aggregate in the analysis).
+``plastic`` (True: von Mises yielding), ``gravity_analysis`` (True: bound aggregate in the analysis),
+``skip_isolated`` (True: particles with no neighbour move ballistically and skip the pair loops
+and the EOS; exact, see ``sph.integrate``).
 
 No self-gravity acts during the impact (Sect. 3.2): gravity enters through the overburden in
 the fracture criterion and through the bound-aggregate analysis of the final state.
@@ -29,7 +31,7 @@ from qdstar.tables import material as _material
 from .run import EndMonitor, ImpactSpec, escape_speed
 
 SOLVER_OPTIONS = {"artificial_stress": None, "courant": 0.3, "correction": False, "plastic": True,
-                  "gravity_analysis": True}
+                  "gravity_analysis": True, "skip_isolated": True}
 
 
 def split_options(options) -> tuple[dict, dict]:
@@ -52,7 +54,8 @@ def build(spec: ImpactSpec):
     eps_as = sopt["artificial_stress"]
     modules = solids.solid_modules(list(scene.materials), plastic=bool(sopt["plastic"]),
                                    lithostatic=scene.lithostatic_modules(), artificial_stress=eps_as)
-    kw = dict(solid=True, courant=float(sopt["courant"]), correction=bool(sopt["correction"]))
+    kw = dict(solid=True, courant=float(sopt["courant"]), correction=bool(sopt["correction"]),
+              skip_isolated=bool(sopt["skip_isolated"]))
     if eps_as is not None:
         kw.update(artificial_stress=True, dp=float(scene.spacing[0]))
     sim = Simulation(p, materials, modules, **kw)

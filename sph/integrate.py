@@ -29,6 +29,26 @@ requested end time.  Evaluation order (each half step):
     7. ``module.rates(p, t)`` for each module;
     8. clamped particles (``fixed``): dv = 0 (velocity held).
 
+Ballistic particles (``skip_isolated=True``).  A particle whose stored neighbour list is empty
+(no j with |x_i - x_j| < (1 + skin)(h_i + h_j); the relation is symmetric, so it is also in no
+other particle's list) gets exactly the rates the pair loop gives an empty sum: drho = dv = du =
+gradv = maxmu = 0, hence dh = 0 and, from gradv = 0, dS = 0 (``sph.strength``).  At each neighbour
+rebuild the CSR list is compacted (preallocated buffers) to the active particles, which alone enter
+the pair loops and the EOS; an isolated particle's P, cs are recomputed only if its (rho, u)
+changed bitwise since its last EOS call, so they are those eos_all would give.  Everything else
+(sigma_eff, the modules' prepare/rates/finish_step, the time-step limits, the updates) still runs
+on every particle: the damage rate of an isolated particle under a frozen tensile stress is not
+zero in the Benz & Asphaug model, so skipping the modules would change the answer.  Its velocity
+is constant, so the midpoint update moves it on a straight line, x1 = x0 + dt v0.  Results are
+bit-identical with the switch off.  Why no pair is missed: the list is rebuilt as soon as any
+particle (isolated ones included) has moved more than skin/2 h_build or grown h beyond
+(1 + skin/2) h_build; until then, for a pair not in the list,
+r >= r_build - |dx_i| - |dx_j| > (1 + skin)(h_i + h_j)_build - skin/2 (h_i + h_j)_build
+= (1 + skin/2)(h_i + h_j)_build >= h_i + h_j: outside the support.  At the rebuild the particle
+is compacted back in as soon as anything is within (1 + skin)(h_i + h_j).  Far-flung particles do
+not inflate the cell grid: cell keys are sparse (sorted int64 keys of the occupied cells only,
+memory O(N) whatever the extent, :mod:`sph.neighbours`).
+
 After each full step ``module.finish_step(p, t, dt)`` runs, h is clipped to [h_min, h_max] and
 the evolved fields are checked: a non-finite value raises :class:`NonFiniteError` naming the
 particle, the quantity and the time.  Nothing is allocated per step (buffers are made once; the
@@ -43,9 +63,9 @@ import math
 
 import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from .eos import eos_all, pack
+from .eos import eos_all, pack, pressure_sound_speed
 from .hydro import density_summation, hydro_pair_loop, solid_pair_loop, solid_pair_loop_as
 from .neighbours import NeighbourList
 
@@ -138,6 +158,74 @@ def _sigma_from_p_s(P, S, sig):
 
 
 @njit(cache=True)
+def _compact_active(order, start, act_order, act_start, act_idx, iso_idx, rho_e):
+    """Split the CSR neighbour list (rank space) into the particles with a non-empty list
+    (active) and the isolated ("ballistic") ones.
+
+    act_order[:n_a], act_start[:n_a+1] is again a valid CSR list for the pair loops (a rank with
+    an empty list owns an empty range, so start[k_q + 1] == start[k_{q+1}] for consecutive
+    active ranks k_q, k_{q+1}, and act_start[n_a] = start[N]); act_idx[:n_a] = the same
+    particles, iso_idx[:N-n_a] the isolated ones, whose rho_e (the density at which their P, cs
+    were last computed) is reset to NaN so that their EOS is recomputed once.  Returns n_a.
+    """
+    n = order.shape[0]
+    na = 0
+    ni = 0
+    for k in range(n):
+        i = order[k]
+        if start[k + 1] > start[k]:
+            act_order[na] = i
+            act_start[na] = start[k]
+            act_idx[na] = i
+            na += 1
+        else:
+            iso_idx[ni] = i
+            rho_e[i] = np.nan
+            ni += 1
+    act_start[na] = start[n]
+    return na
+
+
+@njit(cache=True)
+def _zero_isolated(iso, drho, dv, du, maxmu, gradv):
+    """Rates of the isolated particles iso: the values the pair loop gives an empty list (0)."""
+    solid = gradv.shape[0] > 0
+    for q in range(iso.shape[0]):
+        i = iso[q]
+        drho[i] = 0.0
+        du[i] = 0.0
+        maxmu[i] = 0.0
+        for c in range(3):
+            dv[i, c] = 0.0
+        if solid:
+            for a in range(3):
+                for b in range(3):
+                    gradv[i, a, b] = 0.0
+
+
+@njit(parallel=True, cache=True)
+def _eos_skip(act, iso, rho, u, mat, kind, par, P, cs, rho_e, u_e):
+    """:func:`sph.eos.eos_all` for the active particles act; an isolated particle (iso) is only
+    re-evaluated when its (rho, u) differ (bitwise) from those of its last evaluation (rho_e, u_e),
+    so P, cs are exactly those eos_all would give."""
+    for q in prange(act.shape[0]):
+        i = act[q]
+        k = mat[i]
+        p_, c2_, c_ = pressure_sound_speed(rho[i], u[i], kind[k], par[k])
+        P[i] = p_
+        cs[i] = c_
+    for q in range(iso.shape[0]):
+        i = iso[q]
+        if rho[i] != rho_e[i] or u[i] != u_e[i]:
+            k = mat[i]
+            p_, c2_, c_ = pressure_sound_speed(rho[i], u[i], kind[k], par[k])
+            P[i] = p_
+            cs[i] = c_
+            rho_e[i] = rho[i]
+            u_e[i] = u[i]
+
+
+@njit(cache=True)
 def _dt_limits(h, cs, maxmu, dv, rho, drho, alpha, beta):
     """(min_i h/(c + 1.2(alpha c + beta maxmu)), min_i sqrt(h/|a|), min_i rho/|drho/dt|) in s."""
     n = h.shape[0]
@@ -204,6 +292,9 @@ class Integrator:
     density : "continuity" (default; d rho/dt integrated - right for solids with free surfaces) or
         "summation" (rho_i = sum_j m_j W_ij each evaluation - for gas dynamics: a particle at the
         centre of a Sedov blast keeps a positive density).
+    skip_isolated : ballistic particles (see the module docstring) leave the pair loops and the EOS;
+        an exact optimisation (the results are bit-identical to skip_isolated=False), off by
+        default here, on by default in impact runs (``sph._impact_solver``).
     threads : numba threads for this integrator's kernels; None = 1 below ``serial_below``
         particles (parallel regions cost more than they save there, badly so on a loaded machine),
         else the caller's current numba.get_num_threads().
@@ -212,7 +303,7 @@ class Integrator:
     def __init__(self, p, materials, modules=(), *, solid=None, artificial_stress=False, dp=None,
                  correction=False, alpha=1.0, beta=2.0, courant=0.3, accel_courant=0.3, density_courant=0.1, skin=0.1,
                  h_mode="evolve", eta_h=1.2, h_min=0.0, h_max=math.inf, dt_max=math.inf,
-                 threads=None, serial_below=20000, density="continuity"):
+                 threads=None, serial_below=20000, density="continuity", skip_isolated=False):
         p.validate()
         self.p = p
         self.materials = list(materials)
@@ -259,6 +350,16 @@ class Integrator:
         self.nl = NeighbourList(p.n, p.dim, skin=skin)
         self.maxmu = np.zeros(p.n)
         self.fixed_idx = np.flatnonzero(p.fixed).astype(np.int64)
+        self.skip_isolated = bool(skip_isolated)
+        # compacted CSR list of the particles with neighbours (rebuilt with the neighbour list)
+        self._act_order = np.zeros(p.n, np.int64)
+        self._act_start = np.zeros(p.n + 1, np.int64)
+        self._act_idx = np.zeros(p.n, np.int64)
+        self._iso_idx = np.zeros(p.n, np.int64)
+        self._rho_e = np.full(p.n, np.nan)      # (rho, u) of the last EOS call of an isolated particle
+        self._u_e = np.full(p.n, np.nan)
+        self._act = (self._act_order, self._act_start, self._act_idx, self._iso_idx[:0])
+        self.n_ballistic = 0      # isolated particles since the last neighbour rebuild
         for mod in self.modules:
             if hasattr(mod, "setup"):
                 mod.setup(p, self)
@@ -291,24 +392,39 @@ class Integrator:
     def evaluate(self, t: float) -> None:
         """Compute all rates of the current state at time t (s)."""
         p = self.p
-        self.nl.update(p.x, p.h)
+        rebuilt = self.nl.update(p.x, p.h)
         nl = self.nl
-        if self.density == "summation":
+        order, start = nl.order, nl.start
+        if self.skip_isolated:
+            if rebuilt:
+                na = int(_compact_active(nl.order, nl.start, self._act_order, self._act_start,
+                                         self._act_idx, self._iso_idx, self._rho_e))
+                self._act = (self._act_order[:na], self._act_start[:na + 1], self._act_idx[:na],
+                             self._iso_idx[:p.n - na])
+                self.n_ballistic = p.n - na
+            order, start = self._act[0], self._act[1]
+        if self.density == "summation":     # an isolated particle's own term depends on its h
             density_summation(nl.order, nl.start, nl.nb, p.x, p.m, p.h, p.dim, p.rho)
-        eos_all(p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs)
+        if self.skip_isolated:
+            _eos_skip(self._act[2], self._act[3], p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs,
+                      self._rho_e, self._u_e)
+            _zero_isolated(self._act[3], p.drho, p.dv, p.du, self.maxmu,
+                           p.gradv if self.solid else p.gradv[:0])
+        else:
+            eos_all(p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs)
         if self.solid:
             _sigma_from_p_s(p.P, p.S, p.sigma_eff)
         for mod in self.modules:
             mod.prepare(p, t)
         if not self.solid:
-            hydro_pair_loop(nl.order, nl.start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.dim,
+            hydro_pair_loop(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.dim,
                             self.alpha, self.beta, p.drho, p.dv, p.du, self.maxmu)
         elif self.artificial_stress:
-            solid_pair_loop_as(nl.order, nl.start, nl.nb, p.x, p.v, p.m, p.rho, p.cs, p.h, p.sigma_eff,
+            solid_pair_loop_as(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.cs, p.h, p.sigma_eff,
                                p.R, self.dp, p.dim, self.alpha, self.beta, self.correction,
                                p.drho, p.dv, p.du, p.gradv, self.maxmu)
         else:
-            solid_pair_loop(nl.order, nl.start, nl.nb, p.x, p.v, p.m, p.rho, p.cs, p.h, p.sigma_eff,
+            solid_pair_loop(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.cs, p.h, p.sigma_eff,
                             p.dim, self.alpha, self.beta, self.correction,
                             p.drho, p.dv, p.du, p.gradv, self.maxmu)
         if self.h_mode == "evolve":
