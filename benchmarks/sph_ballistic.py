@@ -9,7 +9,8 @@ with flaws and overburden) is run with the skip on to ``crossings`` target cross
 after contact, and checkpointed.  Two Simulations are restarted from that checkpoint, one with
 ``skip_isolated=True`` and one with False; they advance the SAME trajectory in alternating blocks
 of ``block`` steps (on, off, on, off, ...: the machine load is shared evenly), and each block's wall
-time per step is recorded.  At the end the two states are compared bit for bit.
+time per step is recorded.  At the end the two states are compared (max |on - off| / max |off| per
+field: round-off, since the runs rebuild their neighbour lists at different steps).
 Writes benchmarks/output/sph_ballistic.json and prints a markdown table.
 """
 from __future__ import annotations
@@ -74,6 +75,8 @@ def run(n_target=2000, q_factor=30.0, crossings=4.0, block=20, blocks=3, seed=3)
             times[flag].append((time.perf_counter() - w) / block)
             builds[flag] += integ.nl.n_builds - b0
     same = {f: bool(np.array_equal(getattr(sims[True].p, f), getattr(sims[False].p, f))) for f in FIELDS}
+    rel = {f: float(np.abs(getattr(sims[True].p, f) - getattr(sims[False].p, f)).max()
+                    / max(np.abs(getattr(sims[False].p, f)).max(), 1e-300)) for f in FIELDS}
     out.update({
         "block_steps": block, "blocks": blocks,
         "ms_per_step_on": [1e3 * x for x in times[True]], "ms_per_step_off": [1e3 * x for x in times[False]],
@@ -83,7 +86,8 @@ def run(n_target=2000, q_factor=30.0, crossings=4.0, block=20, blocks=3, seed=3)
         "ballistic_fraction_mean": float(np.mean(nbal)) / sims[True].p.n,
         "rebuilds_per_step_on": builds[True] / (block * blocks),
         "rebuilds_per_step_off": builds[False] / (block * blocks),
-        "same_time": t[True] == t[False], "bit_identical": same, "loadavg_end": os.getloadavg(),
+        "same_time": t[True] == t[False], "bit_identical": same, "max_rel_diff": rel,
+        "loadavg_end": os.getloadavg(),
     })
     return out
 
@@ -103,12 +107,12 @@ def main(argv=None):
     tmp.write_text(json.dumps(res, indent=1, default=str))
     os.replace(tmp, outdir / "sph_ballistic.json")
     print(f"| N | ballistic (min-max, mean frac) | ms/step on (best) | ms/step off (best) | off/on | "
-          f"rebuilds/step | bit-identical |")
-    print("|---|---|---|---|---|---|---|")
+          f"rebuilds/step on | off | max rel. diff on-off |")
+    print("|---|---|---|---|---|---|---|---|")
     print(f"| {res['n']} | {res['n_ballistic_min']}-{res['n_ballistic_max']} "
           f"({res['ballistic_fraction_mean']:.1%}) | {res['best_ms_on']:.2f} | {res['best_ms_off']:.2f} | "
-          f"{res['speedup_best']:.2f} | {res['rebuilds_per_step_on']:.2f} | "
-          f"{all(res['bit_identical'].values()) and res['same_time']} |")
+          f"{res['speedup_best']:.2f} | {res['rebuilds_per_step_on']:.2f} | {res['rebuilds_per_step_off']:.2f} | "
+          f"{max(res['max_rel_diff'].values()):.1e} |")
     print("per block (ms/step) on :", " ".join(f"{x:.2f}" for x in res["ms_per_step_on"]))
     print("per block (ms/step) off:", " ".join(f"{x:.2f}" for x in res["ms_per_step_off"]))
     print(f"spin-up: {res['spinup_steps']} steps in {res['spinup_wall_s']:.1f} s; load {res['loadavg_start']}")

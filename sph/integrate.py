@@ -39,13 +39,24 @@ changed bitwise since its last EOS call, so they are those eos_all would give.  
 (sigma_eff, the modules' prepare/rates/finish_step, the time-step limits, the updates) still runs
 on every particle: the damage rate of an isolated particle under a frozen tensile stress is not
 zero in the Benz & Asphaug model, so skipping the modules would change the answer.  Its velocity
-is constant, so the midpoint update moves it on a straight line, x1 = x0 + dt v0.  Results are
-bit-identical with the switch off.  Why no pair is missed: the list is rebuilt as soon as any
-particle (isolated ones included) has moved more than skin/2 h_build or grown h beyond
-(1 + skin/2) h_build; until then, for a pair not in the list,
-r >= r_build - |dx_i| - |dx_j| > (1 + skin)(h_i + h_j)_build - skin/2 (h_i + h_j)_build
-= (1 + skin/2)(h_i + h_j)_build >= h_i + h_j: outside the support.  At the rebuild the particle
-is compacted back in as soon as anything is within (1 + skin)(h_i + h_j).  Far-flung particles do
+is constant, so the midpoint update moves it on a straight line, x1 = x0 + dt v0.
+
+Why no pair is missed.  Each particle k may move delta_k from its position at the last build
+before the list is rebuilt, and every h may grow to (1 + skin/2) h_build (s = skin, all h, r at the
+build): delta_k = s/2 h_k for an active particle (the usual Verlet criterion), and for an
+isolated one with nearest particle at distance d_k (scipy cKDTree at the build) and H = max h,
+delta_k = max(s/2 h_k, B_k), B_k = (d_k - (1 + s)(h_k + H))/2.  A pair (i, j) absent from the list
+has r >= (1 + s)(h_i + h_j), and r >= d_i.  Now r - delta_i - delta_j >= (1 + s/2)(h_i + h_j), i.e.
+it stays out of the support until the rebuild: both small deltas: the Verlet argument; B_i with
+an active j: delta_i <= d_i - (1 + s)(h_i + H) <= r - (1 + s)(h_i + H), so
+r - delta_i - s/2 h_j >= (1 + s)(h_i + H) - s/2 h_j >= (1 + s/2)(h_i + h_j); B_i and B_j:
+B_i + B_j <= r - (1 + s)(h_i + h_j)/2 - (1 + s)H <= r - (1 + s/2)(h_i + h_j) as H >= (h_i + h_j)/2.
+So a ballistic particle triggers no rebuild until it could reach someone, and at that rebuild it
+is compacted back in (the test suite checks at every evaluation that no pair within the support
+is missing).  With no isolated particle the criterion is the usual one and the results are
+bit-identical to skip_isolated=False; with isolated ones the rebuilds fall at other steps, the
+lists are sorted differently and the sums add the same terms in another order: equal to
+round-off (relative differences <= ~1e-15 measured), not bitwise.  Far-flung particles do
 not inflate the cell grid: cell keys are sparse (sorted int64 keys of the occupied cells only,
 memory O(N) whatever the extent, :mod:`sph.neighbours`).
 
@@ -187,6 +198,32 @@ def _compact_active(order, start, act_order, act_start, act_idx, iso_idx, rho_e)
 
 
 @njit(cache=True)
+def _needs_rebuild_lim(x, h, x_build, h_build, skin, lim):
+    """Like :func:`sph.neighbours.needs_rebuild` with a per-particle displacement limit lim (cm):
+    True when some particle moved more than lim_i or h grew beyond (1 + skin/2) h_build."""
+    for i in range(x.shape[0]):
+        d0 = x[i, 0] - x_build[i, 0]
+        d1 = x[i, 1] - x_build[i, 1]
+        d2 = x[i, 2] - x_build[i, 2]
+        if d0 * d0 + d1 * d1 + d2 * d2 > lim[i] * lim[i] or h[i] > (1.0 + 0.5 * skin) * h_build[i]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _isolated_limits(h_build, skin, iso, dnn, hmax, lim):
+    """lim_i = skin/2 h_i for every particle; an isolated particle i with nearest neighbour at
+    dnn (cm) may move max(skin/2 h_i, (dnn - (1 + skin)(h_i + hmax))/2) (see the module docstring)."""
+    for i in range(h_build.shape[0]):
+        lim[i] = 0.5 * skin * h_build[i]
+    for q in range(iso.shape[0]):
+        i = iso[q]
+        b = 0.5 * (dnn[q] - (1.0 + skin) * (h_build[i] + hmax))
+        if b > lim[i]:
+            lim[i] = b
+
+
+@njit(cache=True)
 def _zero_isolated(iso, drho, dv, du, maxmu, gradv):
     """Rates of the isolated particles iso: the values the pair loop gives an empty list (0)."""
     solid = gradv.shape[0] > 0
@@ -293,8 +330,9 @@ class Integrator:
         "summation" (rho_i = sum_j m_j W_ij each evaluation - for gas dynamics: a particle at the
         centre of a Sedov blast keeps a positive density).
     skip_isolated : ballistic particles (see the module docstring) leave the pair loops and the EOS;
-        an exact optimisation (the results are bit-identical to skip_isolated=False), off by
-        default here, on by default in impact runs (``sph._impact_solver``).
+        an exact optimisation (bit-identical to skip_isolated=False when no particle is isolated,
+        else equal to round-off), off by default here, on by default in impact runs
+        (``sph._impact_solver``).
     threads : numba threads for this integrator's kernels; None = 1 below ``serial_below``
         particles (parallel regions cost more than they save there, badly so on a loaded machine),
         else the caller's current numba.get_num_threads().
@@ -358,6 +396,7 @@ class Integrator:
         self._iso_idx = np.zeros(p.n, np.int64)
         self._rho_e = np.full(p.n, np.nan)      # (rho, u) of the last EOS call of an isolated particle
         self._u_e = np.full(p.n, np.nan)
+        self._lim = np.zeros(p.n)        # allowed displacement (cm) of each particle since the build
         self._act = (self._act_order, self._act_start, self._act_idx, self._iso_idx[:0])
         self.n_ballistic = 0      # isolated particles since the last neighbour rebuild
         for mod in self.modules:
@@ -392,16 +431,29 @@ class Integrator:
     def evaluate(self, t: float) -> None:
         """Compute all rates of the current state at time t (s)."""
         p = self.p
-        rebuilt = self.nl.update(p.x, p.h)
         nl = self.nl
+        if self.skip_isolated:
+            rebuilt = (not nl.valid) or bool(_needs_rebuild_lim(p.x, p.h, nl.x_build, nl.h_build, nl.skin,
+                                                                self._lim))
+            if rebuilt:
+                nl.build(p.x, p.h)
+        else:
+            rebuilt = nl.update(p.x, p.h)
         order, start = nl.order, nl.start
         if self.skip_isolated:
             if rebuilt:
                 na = int(_compact_active(nl.order, nl.start, self._act_order, self._act_start,
                                          self._act_idx, self._iso_idx, self._rho_e))
-                self._act = (self._act_order[:na], self._act_start[:na + 1], self._act_idx[:na],
-                             self._iso_idx[:p.n - na])
+                iso = self._iso_idx[:p.n - na]
+                self._act = (self._act_order[:na], self._act_start[:na + 1], self._act_idx[:na], iso)
                 self.n_ballistic = p.n - na
+                if iso.shape[0] and p.n > 1:
+                    from scipy.spatial import cKDTree
+
+                    dnn = cKDTree(p.x).query(p.x[iso], k=2)[0][:, 1]
+                else:
+                    dnn = self._lim[:0]
+                _isolated_limits(nl.h_build, nl.skin, iso, dnn, float(nl.h_build.max()), self._lim)
             order, start = self._act[0], self._act[1]
         if self.density == "summation":     # an isolated particle's own term depends on its h
             density_summation(nl.order, nl.start, nl.nb, p.x, p.m, p.h, p.dim, p.rho)
