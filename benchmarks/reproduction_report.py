@@ -47,6 +47,8 @@ from qdstar.results import GROUP, group_indices, merge_results, read_results, va
 from qdstar.synthetic import PAPER_ANGLES, PAPER_RADII
 from qdstar.tables import read_table
 from qdstar.units import parse_quantity
+from qdstar.atomic import write_figure
+from qdstar.atomic import write_text as _write_atomic
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_RESULTS = ROOT / "data" / "reproduction" / "basalt_3kms" / "results.nc"
@@ -370,16 +372,7 @@ def _rlabel(r_cm: float) -> str:
 
 
 def _save(fig, path: Path) -> Path:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return write_figure(fig, path, dpi=110)
 
 
 def make_figures(rep: Report, figdir: Path) -> dict[str, Path]:
@@ -805,19 +798,6 @@ def driver_check(rep: Report, path: Path) -> str:
             rel.append(abs(g.q_dstar / float(q.qdstar.values[i]) - 1.0))
     return (f"Check against the driver's `{_rel(path)}`: {len(rel)} groups compared, largest relative difference "
             f"of Q_D* {max(rel) if rel else math.nan:.1e}; {n_nc} groups not converged by the driver.")
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def run(results: Path | None, out: Path, *, config: Path = DEFAULT_CONFIG, runs_dir: Path | None = None,

@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from qdstar.atomic import write_text as _atomic
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "output" / "sph_analysis_noise.json"
@@ -32,14 +31,6 @@ CASES = [
     ("fcc", dict(arrangement="fcc"), 0),
     ("seagen", dict(arrangement="seagen"), 0),
 ]
-
-
-def _atomic(path: Path, text: str):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def run(n: int):

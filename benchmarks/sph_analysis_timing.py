@@ -19,7 +19,6 @@ import json
 import math
 import os
 import platform
-import tempfile
 import time
 from pathlib import Path
 
@@ -30,18 +29,11 @@ from sph.aggregates import find_bound_aggregate
 from sph.arrangements import sphere
 from sph.fragments import find_fragments
 from sph.lithostatic import G_CGS
+from qdstar.atomic import write_text as _atomic
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "output" / "sph_analysis_timing.json"
 SUMMARY = HERE / "results" / "sph_analysis_timing.md"
-
-
-def _atomic(path: Path, text: str):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def synthetic_state(n: int, radius: float = 1e6, seed: int = 0):

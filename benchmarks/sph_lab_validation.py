@@ -14,22 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 import time
 from pathlib import Path
+from qdstar.atomic import write_text as _atomic
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "output" / "sph_lab_validation.json"
 SUMMARY = HERE / "results" / "sph_lab_validation.md"
-
-
-def _atomic(path: Path, text: str):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def main(argv=None):

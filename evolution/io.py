@@ -6,13 +6,12 @@ variable; mass accounts ``sink_mass``, ``removed_mass``, ``supplied_mass`` and `
 """
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from qdstar.atomic import write_dataset
 from qdstar.tables import data_path
 from qdstar.units import UNITS
 
@@ -81,21 +80,10 @@ def to_dataset(model, t_out, out, stats) -> xr.Dataset:
 
 
 def save_dataset(ds: xr.Dataset, path) -> Path:
-    """Write ``ds`` to netCDF atomically (temporary file in the same directory, then os.replace)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        ds2 = ds.copy()
-        ds2["population"] = ds2["population"].astype(str)
-        ds2.to_netcdf(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return path
+    """Write ``ds`` to netCDF4 atomically (``qdstar.atomic.write_dataset``)."""
+    ds2 = ds.copy()
+    ds2["population"] = ds2["population"].astype(str)
+    return write_dataset(ds2, path)
 
 
 def cumulative(ds: xr.Dataset) -> xr.DataArray:

@@ -4,11 +4,11 @@ Axes are in km (diameter), km^-1 (dN/dD); the data stay CGS.  ``save_figure`` wr
 """
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from qdstar.atomic import write_figure
 
 from .io import cumulative, differential, read_observed_mainbelt
 
@@ -79,16 +79,5 @@ def plot_differential(ds, times=None, observed: bool = True, ax=None):
 
 
 def save_figure(fig, path, dpi: int = 120) -> Path:
-    """Save a matplotlib figure atomically (temporary file in the same directory, then os.replace)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return path
+    """Save a matplotlib figure atomically (``qdstar.atomic.write_figure``)."""
+    return write_figure(fig, path, dpi=dpi)

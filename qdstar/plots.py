@@ -13,11 +13,11 @@ Matplotlib with the Agg backend; files are written atomically.
 """
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from .atomic import write_figure
 
 __all__ = ["campaign_figures"]
 
@@ -25,18 +25,7 @@ _MARKERS = "os^vDPX*<>hp"
 
 
 def _save(fig, path: Path) -> Path:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        from .results import _umask_mode
-
-        os.chmod(tmp, _umask_mode())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return write_figure(fig, path, dpi=110)
 
 
 def _radius_label(r_cm: float) -> str:

@@ -10,14 +10,13 @@ validates them.  Units are CGS; every variable carries ``units`` and ``long_name
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from .atomic import write_dataset
 from .tables import material_names
 
 __all__ = [
@@ -151,30 +150,9 @@ def default_attrs() -> dict:
     }
 
 
-def _umask_mode() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 def write_atomic(ds: xr.Dataset, path) -> Path:
-    """Write ``ds`` to netCDF4 at ``path`` atomically (temp file in the same directory, then os.replace).
-
-    The file gets the permissions of a normally created file (0666 minus the umask).
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
-        os.chmod(tmp, _umask_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``ds`` to netCDF4 at ``path`` atomically (``qdstar.atomic.write_dataset``)."""
+    return write_dataset(ds, path)
 
 
 def write_results(ds: xr.Dataset, path) -> Path:

@@ -9,12 +9,12 @@ EOS materials) and ``run_options`` (JSON, for restarts).  float64 arrays round-t
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
+
+from qdstar.atomic import write_dataset
 
 from .eos import EOSMaterial
 from .particles import CORE_FIELDS, SOLID_FIELDS, FieldSpec, Particles
@@ -41,19 +41,8 @@ def materials_from_json(text: str) -> list:
 
 
 def atomic_write_dataset(ds: xr.Dataset, path) -> Path:
-    """Write ``ds`` to ``path`` (netCDF4) via a temporary file in the same directory + os.replace."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``ds`` to ``path`` (netCDF4) atomically (``qdstar.atomic.write_dataset``)."""
+    return write_dataset(ds, path)
 
 
 def _dims(name, arr):
