@@ -48,6 +48,7 @@ from qdstar.synthetic import PAPER_ANGLES, PAPER_RADII
 from qdstar.tables import read_table
 from qdstar.units import parse_quantity
 from qdstar.atomic import write_figure
+from qdstar.plots import radius_label
 from qdstar.atomic import write_text as _write_atomic
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -363,12 +364,7 @@ def _mean_row(R, design, rep, cf) -> dict:
 # ------------------------------------------------------------------------------------------
 # figures
 # ------------------------------------------------------------------------------------------
-def _rlabel(r_cm: float) -> str:
-    if r_cm >= 1e5:
-        return f"{r_cm / 1e5:g} km"
-    if r_cm >= 1e2:
-        return f"{r_cm / 1e2:g} m"
-    return f"{r_cm:g} cm"
+_rlabel = radius_label
 
 
 def _save(fig, path: Path) -> Path:

@@ -28,12 +28,16 @@ def _save(fig, path: Path) -> Path:
     return write_figure(fig, path, dpi=110)
 
 
-def _radius_label(r_cm: float) -> str:
+def radius_label(r_cm: float) -> str:
+    """A radius in cm as a label in cm, m or km ("3 cm", "300 m", "10 km")."""
     if r_cm >= 1e5:
         return f"{r_cm / 1e5:g} km"
     if r_cm >= 1e2:
         return f"{r_cm / 1e2:g} m"
     return f"{r_cm:g} cm"
+
+
+_radius_label = radius_label
 
 
 def campaign_figures(results, cf, outdir) -> list[Path]:
