@@ -11,6 +11,9 @@ Geometry and conventions
 * The projectile (radius ``R_p``) flies along +x with speed ``v``; its centre lies in the z = 0
   plane at y = b, b = (R_t + R_p) sin(alpha) the impact parameter, alpha the impact angle from
   the surface normal at the first contact point (0 = head-on; 0 <= alpha <= 85 deg).
+* ``aim="surface"`` (a sensitivity test of the convention; B&A99 do not state theirs): b = R_t
+  sin(alpha), the projectile's centre line meets the target's surface at angle alpha from the
+  normal there; the first contact is then at a smaller angle.  Everything else is as above.
 * ``contact="touching"``: the spheres touch (centre distance R_t + R_p; the first contact point
   is on the line of centres, at angle alpha from -x).  ``contact="gap"`` (default): the projectile
   is moved back along its flight path until the *surface separation* (centre distance minus
@@ -82,6 +85,7 @@ PAPER_N_IMPACTOR_SLOW = 7000  # 0.5 km/s
 PAPER_SLOW_FAST_SPEED = math.sqrt(0.5e5 * 3.0e5)
 MAX_ANGLE = 85.0  # degrees
 CONTACTS = ("gap", "touching")
+AIMS = ("contact", "surface")
 FRAMES = ("target", "com")
 
 
@@ -201,11 +205,13 @@ def impactor_mass_from_Q(Q: float, velocity: float, target_mass: float) -> float
     return 2.0 * target_mass * Q / velocity**2
 
 
-def intercepted_fraction(target_radius: float, impactor_radius: float, angle: float) -> float:
+def intercepted_fraction(target_radius: float, impactor_radius: float, angle: float,
+                         aim: str = "contact") -> float:
     """Fraction of the impactor's cross-section whose straight path meets the target (0-1).
 
     Spheres of radii R_t and R_p (cm) with impact parameter b = (R_t + R_p) sin(angle) (angle in
-    degrees from the surface normal at first contact, the convention of :func:`build_impact`):
+    degrees from the surface normal at first contact, the convention of :func:`build_impact`;
+    ``aim="surface"``: b = R_t sin(angle)):
     the area of the intersection of the two disks seen along the velocity (centres b apart)
     divided by pi R_p^2.  1 for head-on impacts of R_p <= R_t; it falls steeply at grazing angles
     when R_p is not small, e.g. 0.016 for R_p = R_t / 2 at 75 deg: most of such an impactor
@@ -217,7 +223,9 @@ def intercepted_fraction(target_radius: float, impactor_radius: float, angle: fl
     a = math.radians(float(angle))
     if not (0.0 <= a < 0.5 * math.pi):
         raise ValueError(f"angle={angle!r} must satisfy 0 <= angle < 90 degrees")
-    d = (R + r) * math.sin(a)
+    if aim not in AIMS:
+        raise ValueError(f"aim={aim!r} is not allowed; use one of {', '.join(AIMS)}")
+    d = (R + r if aim == "contact" else R) * math.sin(a)
     if d >= R + r:
         return 0.0
     if d <= abs(R - r):
@@ -278,7 +286,7 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
                  target_material="basalt", impactor_material=None, n_target=PAPER_N_TARGET,
                  n_impactor="paper", arrangement="hcp", rotate=False, contact="gap", gap=None,
                  frame="target", h_factor=1.2, seed=0, flaws=True, lithostatic="auto",
-                 lithostatic_threshold=1e-3) -> ImpactScene:
+                 lithostatic_threshold=1e-3, aim="contact") -> ImpactScene:
     """Build an impact scene (see the module notes for geometry, resolution and overburden rules).
 
     target_radius : cm (number or string with a unit, e.g. "300m"); velocity : cm/s ("3km/s");
@@ -287,7 +295,8 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
     the target's).  n_target : int >= 1; n_impactor : "paper", "matched" or int >= 1.
     arrangement : "hcp", "fcc" or "seagen" (``sph.arrangements``); rotate : random lattice
     orientation per body.  contact : "gap" (gap cm, default one smoothing length) or "touching".
-    frame : "target" or "com".  flaws : assign Weibull flaws per body (``sph.damage``; bodies whose
+    frame : "target" or "com".  aim : "contact" (b = (R_t + R_p) sin angle, METHOD.md) or
+    "surface" (b = R_t sin angle).  flaws : assign Weibull flaws per body (``sph.damage``; bodies whose
     material has no Weibull constants get none).  lithostatic : "auto", True or False.
     seed : int >= 0 (flaws; SEAGen rotations; lattice orientation).
     """
@@ -308,6 +317,8 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
         raise ValueError(f"arrangement={arrangement!r} is unknown; allowed: {', '.join(ARRANGEMENTS)}")
     if contact not in CONTACTS:
         raise ValueError(f"contact={contact!r} is not allowed; use one of {', '.join(CONTACTS)}")
+    if aim not in AIMS:
+        raise ValueError(f"aim={aim!r} is not allowed; use one of {', '.join(AIMS)}")
     if frame not in FRAMES:
         raise ValueError(f"frame={frame!r} is not allowed; use one of {', '.join(FRAMES)}")
     if gap is not None:
@@ -347,9 +358,10 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
         gap = max(h_t, h_i)
     a = math.radians(alpha)
     d0 = R_t + R_p
-    b = d0 * math.sin(a)
-    setback = math.sqrt((d0 + gap) ** 2 - b**2) - d0 * math.cos(a) if gap > 0 else 0.0
-    c_imp = np.array([-(d0 * math.cos(a) + setback), b, 0.0])
+    b = (d0 if aim == "contact" else R_t) * math.sin(a)
+    xc = d0 * math.cos(a) if aim == "contact" else math.sqrt(d0**2 - b**2)   # x of the centre at contact
+    setback = math.sqrt((d0 + gap) ** 2 - b**2) - xc if gap > 0 else 0.0
+    c_imp = np.array([-(xc + setback), b, 0.0])
 
     N_t, N_i = tgt.n, imp.n
     N = N_t + N_i
@@ -410,7 +422,7 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
         frame=frame, contact=contact, gap=float(gap), time_to_contact=float(setback / v),
         target_com_position=c_t, target_com_velocity=v_t, impactor_com_position=c_imp,
         lithostatic=litho, lithostatic_ratios=ratios, seed=int(seed),
-        options=dict(h_factor=h_factor, rotate=rotate, lithostatic_threshold=lithostatic_threshold),
+        options=dict(h_factor=h_factor, rotate=rotate, lithostatic_threshold=lithostatic_threshold, aim=aim),
     )
 
 

@@ -92,6 +92,25 @@ def test_gap_is_surface_separation_and_keeps_b(alpha):
     assert d.gap == pytest.approx(max(d.h.max(), d.h.min()), rel=1e-12)
 
 
+@pytest.mark.parametrize("alpha", [0.0, 45.0, 75.0])
+def test_surface_aim_puts_the_centre_line_through_the_surface_point(alpha):
+    """aim="surface": b = R_t sin(alpha); the centre's straight path meets the target's surface
+    where the inward normal makes the angle alpha with the velocity; contact after the gap."""
+    s = build_impact(300.0, 5e5, alpha, Q=1e7, gap=2.5, aim="surface", **SMALL)
+    R, c = s.target_radius, s.impactor_com_position
+    assert s.impact_parameter == pytest.approx(R * math.sin(math.radians(alpha)), rel=1e-12, abs=1e-12)
+    assert c[1] == pytest.approx(s.impact_parameter, rel=1e-12, abs=1e-12)
+    hit = np.array([-math.sqrt(R**2 - c[1] ** 2), c[1], 0.0])        # where the centre line meets r = R_t
+    ang = math.degrees(math.acos(np.dot([1.0, 0.0, 0.0], -hit / R)))
+    assert ang == pytest.approx(alpha, abs=1e-9)
+    assert np.linalg.norm(c) - R - s.impactor_radius == pytest.approx(2.5, rel=1e-9)
+    c_contact = c + np.array([s.velocity * s.time_to_contact, 0, 0])
+    assert np.linalg.norm(c_contact) == pytest.approx(R + s.impactor_radius, rel=1e-12)
+    assert s.options["aim"] == "surface"
+    with pytest.raises(ValueError, match="aim='centre'"):
+        build_impact(300.0, 5e5, alpha, Q=1e7, aim="centre", **SMALL)
+
+
 def test_Q_and_masses_are_exact():
     s = build_impact("3m", "3km/s", 45, Q="1e7erg/g", **SMALL)
     M_t = 4 / 3 * math.pi * 300.0**3 * material("basalt").rho0
@@ -222,5 +241,13 @@ def test_intercepted_fraction_against_monte_carlo():
     assert intercepted_fraction(3.0, 0.5, 0.0) == 1.0
     assert intercepted_fraction(1.0, 2.0, 0.0) == pytest.approx(0.25, rel=1e-14)
     assert intercepted_fraction(1e6, 5e5, 75.0) == pytest.approx(0.016, abs=1e-3)
+    # aim="surface": the centres are R_t sin(alpha) apart
+    Rp, a = 0.5, np.radians(75.0)
+    d = np.sin(a)
+    rad = Rp * np.sqrt(rng.uniform(size=n))
+    th = rng.uniform(0, 2 * np.pi, size=n)
+    mc = np.mean((d + rad * np.cos(th)) ** 2 + (rad * np.sin(th)) ** 2 < 1.0)
+    assert abs(intercepted_fraction(1.0, Rp, 75.0, aim="surface") - mc) < 0.004, mc
+    assert intercepted_fraction(1.0, 0.01, 75.0, aim="surface") == 1.0
     with pytest.raises(ValueError, match="angle"):
         intercepted_fraction(1.0, 0.1, 90.0)
