@@ -1,13 +1,17 @@
 """Oscillating plate (Gray et al. 2001): our solver against PySPH 1.0b2 at the same resolution.
 
     python -m benchmarks.sph_solids_plate [--ny 5 6 7 11] [--periods 2] [--threads 1]
-                                          [--scheme midpoint leapfrog] [--skin 0.1] [--profile 3000]
+                                          [--scheme midpoint leapfrog] [--courant 0.45 0.6] [--dt 1e-5]
+                                          [--skin 0.1] [--profile 3000]
                                           [--pysph /tmp/pysph-venv/bin/python] [--no-pysph]
 
 Ours: ``sph.testproblems.solid_problems.oscillating_plate(ny)`` (dx = H/(ny-1); ny = 11 is
 Gray's and PySPH's dx = 0.2 cm: 126 x 11 = 1386 particles, the L/4 root clamped), artificial
 stress 0.3, alpha = beta = 1 (as PySPH's example), linear-consistency corrected gradv, Courant
-0.45 (PySPH's fixed dt = 1e-5 s is Courant ~0.48 in our definition), run for ``--periods`` thin-plate periods.  Theirs: PySPH's own example
+0.45 (PySPH's fixed dt = 1e-5 s is Courant ~0.48 in our definition), run for ``--periods`` thin-plate periods; one row per ``--courant`` value and
+one per ``--dt`` (a fixed step: ``--dt 1e-5`` runs ours at PySPH's own step, the like-for-like
+comparison of the cost per step).  On one thread our pair loop is the symmetric one (each pair
+once, ``sph.hydro``; the ``symmetric`` field of the JSON rows).  Theirs: PySPH's own example
 ``pysph/examples/solid_mech/oscillating_plate.py`` (same L, H, rho, E, nu, V_f, dx; its plate
 has the same 1386 particles plus 3 layers of wall particles around the root; fixed dt = 1e-5 s)
 run with ``--tf`` = the same end time, in a separate virtualenv, single-threaded.  For both, the
@@ -58,11 +62,14 @@ print(json.dumps(dict(t=t, y=y, n_plate=n, n_wall=nw)))
 """
 
 
-def ours(ny, periods, courant=0.3, correction=True, scheme="midpoint", skin=0.1, threads=1):
+def ours(ny, periods, courant=0.3, correction=True, scheme="midpoint", skin=0.1, threads=1, dt=None):
+    """Our plate run; ``dt`` (s): a fixed step instead of the Courant rule (dt_max = dt with
+    Courant 1, whose limit is ~2e-5 s at 11 rows: every step is then exactly dt)."""
     p, eos, sm, info = oscillating_plate(ny=ny)
     mods = solid_modules(sm, fracture=False, plastic=False, artificial_stress=0.3)
     integ = Integrator(p, eos, mods, artificial_stress=True, dp=info["dp"], correction=correction,
-                       alpha=1.0, beta=1.0, courant=courant, scheme=scheme, skin=skin, threads=threads)
+                       alpha=1.0, beta=1.0, courant=1.0 if dt else courant, scheme=scheme, skin=skin,
+                       threads=threads, dt_max=dt if dt else math.inf)
     T = info["period"]
     t_end = periods * T
     energy = lambda: 0.5 * np.sum(p.m * np.sum(p.v ** 2, axis=1)) + np.sum(p.m * p.u)
@@ -70,17 +77,24 @@ def ours(ny, periods, courant=0.3, correction=True, scheme="midpoint", skin=0.1,
     y0 = p.x[info["tip"], 1]
     ts, ys, es = [0.0], [0.0], [e0]
     t, n = 0.0, 0
+    dts = [math.inf, 0.0]
     w0, c0 = time.perf_counter(), time.process_time()
     while t < t_end:
-        t += integ.step(t, t_end)
+        dti = integ.step(t, t_end)
+        t += dti
         n += 1
+        if dti < dts[0] and t < t_end:     # the last step is cut to t_end
+            dts[0] = dti
+        if dti > dts[1]:
+            dts[1] = dti
         if n % 10 == 0:
             ts.append(t); ys.append(p.x[info["tip"], 1] - y0); es.append(energy())
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     Tm, zc = crossing_period(ts, ys)
     return dict(code="ours", n=p.n, n_clamped=int(p.fixed.sum()), ny=ny, steps=n, wall=wall, cpu=cpu,
                 period=Tm, period_error=Tm / T - 1, energy_drift=(max(es) - min(es)) / e0,
-                crossings=zc.tolist(), courant=courant, correction=correction, threads=threads, scheme=scheme,
+                crossings=zc.tolist(), courant=None if dt else courant, fixed_dt=dt, dt_min=dts[0], dt_max=dts[1],
+                correction=correction, threads=threads, scheme=scheme, symmetric=integ.symmetric,
                 skin=skin, evaluations=integ.n_evaluations, rebuilds=integ.nl.n_builds,
                 ms_per_step_wall=1e3 * wall / n, ms_per_step_cpu=1e3 * cpu / n)
 
@@ -170,7 +184,10 @@ def main(argv=None):
                     help="rows across the plate (several: a resolution study; 11 = PySPH's dx)")
     ap.add_argument("--periods", type=float, default=2.0)
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--courant", type=float, default=0.45)
+    ap.add_argument("--courant", type=float, nargs="+", default=[0.45],
+                    help="Courant number(s) of our runs (one row each)")
+    ap.add_argument("--dt", type=float, nargs="*", default=[],
+                    help="fixed time step(s) (s) of further rows of ours; 1e-5 is PySPH's")
     ap.add_argument("--scheme", nargs="+", default=["midpoint"], choices=["midpoint", "leapfrog"])
     ap.add_argument("--skin", type=float, default=0.1, help="relative Verlet skin of the neighbour list")
     ap.add_argument("--profile", type=int, default=0, metavar="N",
@@ -180,9 +197,10 @@ def main(argv=None):
     ap.add_argument("--pysph-threads", type=int, default=1,
                     help="OpenMP threads of the PySPH run (> 1 adds its --openmp; default 1)")
     a = ap.parse_args(argv)
-    if min(a.ny) < 3 or not a.periods > 0 or a.threads < 1 or not a.skin >= 0 or a.pysph_threads < 1:
-        print("error: need --ny >= 3, --periods > 0, --threads >= 1, --pysph-threads >= 1, --skin >= 0",
-              file=sys.stderr)
+    if (min(a.ny) < 3 or not a.periods > 0 or a.threads < 1 or not a.skin >= 0 or a.pysph_threads < 1
+            or not all(0 < c <= 1 for c in a.courant) or not all(d > 0 for d in a.dt)):
+        print("error: need --ny >= 3, --periods > 0, --threads >= 1, --pysph-threads >= 1, --skin >= 0, "
+              "0 < --courant <= 1, --dt > 0", file=sys.stderr)
         return 2
     threads = min(a.threads, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(threads)
@@ -192,7 +210,7 @@ def main(argv=None):
             return 2
         rows = []
         for scheme in a.scheme:
-            rows.append(profile_split(scheme, a.profile, skin=a.skin))
+            rows.append(profile_split(scheme, a.profile, courant=a.courant[0], skin=a.skin))
             print(json.dumps(rows[-1]), flush=True)
         OUTPUT.mkdir(parents=True, exist_ok=True)
         write_atomic(OUTPUT / "sph_solids_plate_profile.json", json.dumps(rows, indent=1))
@@ -215,8 +233,10 @@ def main(argv=None):
     res = []
     for scheme in a.scheme:
         for ny in a.ny:
-            res.append(ours(ny, a.periods, a.courant, scheme=scheme, skin=a.skin, threads=threads))
-            print(json.dumps(res[-1]), flush=True)
+            for step in [("courant", c) for c in a.courant] + [("dt", d) for d in a.dt]:
+                kw = dict(courant=step[1]) if step[0] == "courant" else dict(dt=step[1])
+                res.append(ours(ny, a.periods, scheme=scheme, skin=a.skin, threads=threads, **kw))
+                print(json.dumps(res[-1]), flush=True)
     if not a.no_pysph:
         res.append(theirs(a.pysph, a.periods, threads=a.pysph_threads))
         print(json.dumps(res[-1]), flush=True)
@@ -225,23 +245,28 @@ def main(argv=None):
     T = plate_thin_period()
     lines = [f"## Oscillating plate, {a.periods:g} periods (thin-plate T = {T:.4f} s)", "",
              f"`python -m benchmarks.sph_solids_plate {' '.join(sys.argv[1:] if argv is None else argv)}` - "
-             f"ours ({threads} thread(s), Courant {a.courant:g}, skin {a.skin:g})"
+             f"ours ({threads} thread(s), skin {a.skin:g})"
              + ("" if a.no_pysph else f" and PySPH's own example ({a.pysph_threads} thread(s)"
                 + (", --openmp" if a.pysph_threads > 1 else "") + ", fixed dt = 1e-5 s, 11 rows = dx 0.2 cm), "
                 "same process environment") + f".  Load average at the end {os.getloadavg()[0]:.1f} "
              "(on a loaded machine compare CPU seconds).", "",
-             "| code | scheme | rows across H | particles | steps | force evaluations | wall (s) | CPU (s) | "
-             "CPU ms/step | period (s) | period error | energy drift |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| code | scheme | time step | rows across H | particles | steps | force evaluations | wall (s) | "
+             "CPU (s) | CPU ms/step | period (s) | period error | energy drift |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res:
         if "error" in r:
-            lines.append(f"| {r['code']} | - | - | - | - | - | - | - | - | - | failed: {r['error'][:200]!r} | - |")
+            lines.append(f"| {r['code']} | - | - | - | - | - | - | - | - | - | - | failed: {r['error'][:200]!r} | - |")
             continue
         rows = r["ny"] if r["code"] == "ours" else 11
         extra = f"{r['n_clamped']} clamped" if r["code"] == "ours" else f"{r['n_wall']} wall"
         drift = f"{r['energy_drift']:.2e}" if "energy_drift" in r else "-"
         evals = r.get("evaluations", "-")
-        lines.append(f"| {r['code']} {r.get('version', '')} | {r.get('scheme', 'fixed-dt (PySPH)')} | {rows} | "
+        if r["code"] == "ours":
+            rule = (f"fixed {r['fixed_dt']:.3g} s" if r.get("fixed_dt") else
+                    f"Courant {r['courant']:g} ({r['dt_min']:.3g}-{r['dt_max']:.3g} s)")
+        else:
+            rule = "fixed 1e-05 s"
+        lines.append(f"| {r['code']} {r.get('version', '')} | {r.get('scheme', 'PySPH')} | {rule} | {rows} | "
                      f"{r['n']} ({extra}) | {r['steps']} | {evals} | {r['wall']:.1f} | {r['cpu']:.1f} | "
                      f"{1e3 * r['cpu'] / r['steps']:.3f} | {r['period']:.4f} | {r['period_error']:+.2%} | {drift} |")
     name = "plate_ours" if a.no_pysph else "plate"

@@ -119,7 +119,7 @@ def _inverse2(m00, m01, m10, m11):
 
 def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: bool = False,
                    dim: int = 3, cache: bool = True, *, av_reconstruction: bool = False,
-                   conductivity: bool = False):
+                   conductivity: bool = False, symmetric: bool = False):
     """Compile-time specialised pair loop (see the module docstring for the equations and the
     common signature).
 
@@ -128,13 +128,16 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
     correct_gradv : multiply gradv by the linear-consistency matrix L_i (solid only);
     dim : 1, 2 or 3 (components beyond dim are neither read nor summed);
     av_reconstruction : limited linear velocity reconstruction in mu_ij (needs gradr; hydro only);
-    conductivity : artificial conductivity with coefficient alpha_u (needs u; hydro only).
+    conductivity : artificial conductivity with coefficient alpha_u (needs u; hydro only);
+    symmetric : serial loop that computes each pair once (j > i) and adds its share to both
+        particles (needs the scratch ``mbuf`` (N,3,3) when correct_gradv; see the module docstring).
     Returns a new numba dispatcher; use :func:`pair_loop` for the shared, cached variants.
     """
     if dim not in (1, 2, 3):
         raise ValueError(f"dim={dim!r} is not allowed; dim must be 1, 2 or 3")
     for name, val in (("solid", solid), ("artificial_stress", artificial_stress), ("correct_gradv", correct_gradv),
-                      ("av_reconstruction", av_reconstruction), ("conductivity", conductivity)):
+                      ("av_reconstruction", av_reconstruction), ("conductivity", conductivity),
+                      ("symmetric", symmetric)):
         if not isinstance(val, (bool, np.bool_)):
             raise ValueError(f"{name}={val!r} is not allowed; it must be a bool")
     if not solid and (artificial_stress or correct_gradv):
@@ -148,18 +151,67 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
     COND = bool(conductivity)
     AS = bool(artificial_stress)
     CORR = bool(correct_gradv)
+    SYM = bool(symmetric)
     DIM = int(dim)
     Y = DIM >= 2          # y components exist
     Z = DIM == 3          # z components exist
     SG = float(sigma(DIM))
 
-    @njit(parallel=True, cache=cache, fastmath=_FASTMATH)
+    @njit(cache=cache, inline="always")
+    def _store_gradv(gradv, i, G00, G01, G02, G10, G11, G12, G20, G21, G22,
+                     M00, M01, M02, M10, M11, M12, M20, M21, M22):
+        """gradv[i] = G . L (L = M^-1 on the dim x dim block) if corrected, else G."""
+        if CORR:        # gradv = G . L on the dim x dim block
+            if DIM == 3:
+                l00, l01, l02, l10, l11, l12, l20, l21, l22 = _inverse3(M00, M01, M02, M10, M11, M12,
+                                                                        M20, M21, M22)
+                G00, G01, G02 = (G00 * l00 + G01 * l10 + G02 * l20, G00 * l01 + G01 * l11 + G02 * l21,
+                                 G00 * l02 + G01 * l12 + G02 * l22)
+                G10, G11, G12 = (G10 * l00 + G11 * l10 + G12 * l20, G10 * l01 + G11 * l11 + G12 * l21,
+                                 G10 * l02 + G11 * l12 + G12 * l22)
+                G20, G21, G22 = (G20 * l00 + G21 * l10 + G22 * l20, G20 * l01 + G21 * l11 + G22 * l21,
+                                 G20 * l02 + G21 * l12 + G22 * l22)
+            elif DIM == 2:
+                l00, l01, l10, l11 = _inverse2(M00, M01, M10, M11)
+                G00, G01 = G00 * l00 + G01 * l10, G00 * l01 + G01 * l11
+                G10, G11 = G10 * l00 + G11 * l10, G10 * l01 + G11 * l11
+            else:
+                if M00 != 0.0:
+                    G00 = G00 / M00
+        gradv[i, 0, 0] = G00
+        gradv[i, 0, 1] = G01
+        gradv[i, 0, 2] = G02
+        gradv[i, 1, 0] = G10
+        gradv[i, 1, 1] = G11
+        gradv[i, 1, 2] = G12
+        gradv[i, 2, 0] = G20
+        gradv[i, 2, 1] = G21
+        gradv[i, 2, 2] = G22
+
+    # the symmetric loop writes to j: serial (prange is range without parallel=True)
+    @njit(parallel=not SYM, cache=cache, fastmath=_FASTMATH)
     def kernel(order, start, nb, x, v, m, rho, P, cs, h, sig, Rs, dp, alpha, beta,
-               drho, dv, du, gradv, maxmu, u=None, gradr=None, alpha_u=0.0):
+               drho, dv, du, gradv, maxmu, u=None, gradr=None, alpha_u=0.0, mbuf=None):
         n = order.shape[0]
+        if SYM:     # the rates are sums over both ends of every pair: start from zero
+            for k in range(n):
+                i = order[k]
+                drho[i] = 0.0
+                du[i] = 0.0
+                maxmu[i] = 0.0
+                for a in range(3):
+                    dv[i, a] = 0.0
+                if SOLID:
+                    for a in range(3):
+                        for b in range(3):
+                            gradv[i, a, b] = 0.0
+                            if CORR:
+                                mbuf[i, a, b] = 0.0
         for k in prange(n):
             i = order[k]
             rhoi = rho[i]
+            mi = m[i]
+            Vi = mi / rhoi
             hi = h[i]
             ci = cs[i]
             xi0 = x[i, 0]
@@ -228,6 +280,8 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
             M00 = M01 = M02 = M10 = M11 = M12 = M20 = M21 = M22 = 0.0
             for jj in range(start[k], start[k + 1]):
                 j = nb[jj]
+                if SYM and j < i:       # the pair (j, i) is done in j's list (the lists are symmetric)
+                    continue
                 d0 = xi0 - x[j, 0]
                 d1 = 0.0
                 d2 = 0.0
@@ -278,18 +332,31 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
                 pij = (-alpha * 0.5 * (ci + cs[j]) * mu + beta * mu * mu) / (0.5 * (rhoi + rhoj))
                 mm = max(mm, -mu)
                 dr += mj * vg
+                if SYM:
+                    maxmu[j] = max(maxmu[j], -mu)
+                    drho[j] += mi * vg
                 if SOLID:
                     rj2 = rinvj * rinvj
+                    # sigma_j / rho_j^2
+                    z00 = sig[j, 0, 0] * rj2
+                    z11 = z22 = z01 = z02 = z12 = 0.0
+                    if Y:
+                        z11 = sig[j, 1, 1] * rj2
+                        z01 = sig[j, 0, 1] * rj2
+                    if Z:
+                        z22 = sig[j, 2, 2] * rj2
+                        z02 = sig[j, 0, 2] * rj2
+                        z12 = sig[j, 1, 2] * rj2
                     # (sigma_i/rho_i^2 + sigma_j/rho_j^2 - Pi I [+ f^n (R_i + R_j)]) . g
-                    q00 = s00 + sig[j, 0, 0] * rj2 - pij
+                    q00 = s00 + z00 - pij
                     q11 = q22 = q01 = q02 = q12 = 0.0
                     if Y:
-                        q11 = s11 + sig[j, 1, 1] * rj2 - pij
-                        q01 = s01 + sig[j, 0, 1] * rj2
+                        q11 = s11 + z11 - pij
+                        q01 = s01 + z01
                     if Z:
-                        q22 = s22 + sig[j, 2, 2] * rj2 - pij
-                        q02 = s02 + sig[j, 0, 2] * rj2
-                        q12 = s12 + sig[j, 1, 2] * rj2
+                        q22 = s22 + z22 - pij
+                        q02 = s02 + z02
+                        q12 = s12 + z12
                     if AS:
                         f = w_shape(q) / w_shape(dp * hinv)
                         f2 = f * f
@@ -309,16 +376,58 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
                         q01 += e01
                         q02 += e02
                         q12 += e12
-                        # 1/2 f^n (R_i + R_j) : (v_ij (x) g) m_j
-                        asw += 0.5 * mj * (e00 * w0 * g0 + e11 * w1 * g1 + e22 * w2 * g2
-                                           + e01 * (w0 * g1 + w1 * g0) + e02 * (w0 * g2 + w2 * g0)
-                                           + e12 * (w1 * g2 + w2 * g1))
-                    a0 += mj * (q00 * g0 + q01 * g1 + q02 * g2)
+                        # 1/2 f^n (R_i + R_j) : (v_ij (x) g) m_j  (the same for j: v_ji (x) g_ji = v_ij (x) g)
+                        ew = (e00 * w0 * g0 + e11 * w1 * g1 + e22 * w2 * g2 + e01 * (w0 * g1 + w1 * g0)
+                              + e02 * (w0 * g2 + w2 * g0) + e12 * (w1 * g2 + w2 * g1))
+                        asw += 0.5 * mj * ew
+                        if SYM:
+                            du[j] -= 0.5 * mi * ew
+                    qg0 = q00 * g0 + q01 * g1 + q02 * g2
+                    a0 += mj * qg0
+                    if SYM:         # grad_j W_ji = -g
+                        dv[j, 0] -= mi * qg0
                     if Y:
-                        a1 += mj * (q01 * g0 + q11 * g1 + q12 * g2)
+                        qg1 = q01 * g0 + q11 * g1 + q12 * g2
+                        a1 += mj * qg1
+                        if SYM:
+                            dv[j, 1] -= mi * qg1
                     if Z:
-                        a2 += mj * (q02 * g0 + q12 * g1 + q22 * g2)
+                        qg2 = q02 * g0 + q12 * g1 + q22 * g2
+                        a2 += mj * qg2
+                        if SYM:
+                            dv[j, 2] -= mi * qg2
                     av += mj * pij * vg
+                    if SYM:         # -sigma_j/rho_j^2 : (v_ij (x) g) + Pi v_ij.g / 2, times m_i
+                        wz = z00 * w0 * g0
+                        if Y:
+                            wz += z11 * w1 * g1 + z01 * (w0 * g1 + w1 * g0)
+                        if Z:
+                            wz += z22 * w2 * g2 + z02 * (w0 * g2 + w2 * g0) + z12 * (w1 * g2 + w2 * g1)
+                        du[j] += mi * (0.5 * pij * vg - wz)
+                        # G_j -= V_i v_ij (x) g and M_j -= V_i x_ij (x) g (both ends of the pair flip a sign)
+                        gradv[j, 0, 0] -= Vi * w0 * g0
+                        if CORR:
+                            mbuf[j, 0, 0] -= Vi * d0 * g0
+                        if Y:
+                            gradv[j, 0, 1] -= Vi * w0 * g1
+                            gradv[j, 1, 0] -= Vi * w1 * g0
+                            gradv[j, 1, 1] -= Vi * w1 * g1
+                            if CORR:
+                                mbuf[j, 0, 1] -= Vi * d0 * g1
+                                mbuf[j, 1, 0] -= Vi * d1 * g0
+                                mbuf[j, 1, 1] -= Vi * d1 * g1
+                        if Z:
+                            gradv[j, 0, 2] -= Vi * w0 * g2
+                            gradv[j, 1, 2] -= Vi * w1 * g2
+                            gradv[j, 2, 0] -= Vi * w2 * g0
+                            gradv[j, 2, 1] -= Vi * w2 * g1
+                            gradv[j, 2, 2] -= Vi * w2 * g2
+                            if CORR:
+                                mbuf[j, 0, 2] -= Vi * d0 * g2
+                                mbuf[j, 1, 2] -= Vi * d1 * g2
+                                mbuf[j, 2, 0] -= Vi * d2 * g0
+                                mbuf[j, 2, 1] -= Vi * d2 * g1
+                                mbuf[j, 2, 2] -= Vi * d2 * g2
                     Vj = mj * rinvj
                     t00 += mj * w0 * g0
                     G00 -= Vj * w0 * g0
@@ -350,75 +459,111 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
                             M21 -= Vj * d2 * g1
                             M22 -= Vj * d2 * g2
                 else:
-                    fp = mj * (pri + P[j] * (rinvj * rinvj) + pij)
+                    prj = P[j] * (rinvj * rinvj)
+                    fpp = pri + prj + pij
+                    fp = mj * fpp
                     a0 -= fp * g0
                     a1 -= fp * g1
                     a2 -= fp * g2
                     de += mj * (pri + 0.5 * pij) * vg
+                    if SYM:
+                        fq = mi * fpp
+                        dv[j, 0] += fq * g0
+                        if Y:
+                            dv[j, 1] += fq * g1
+                        if Z:
+                            dv[j, 2] += fq * g2
+                        du[j] += mi * (prj + 0.5 * pij) * vg
                     if COND:    # Price (2008): x_hat.grad_i W = fac r = dW/dr <= 0
                         rb = 0.5 * (rhoi + rhoj)
-                        de += alpha_u * mj / rb * math.sqrt(abs(pi_ - P[j]) / rb) * (ui - u[j]) * (fac * r)
-            drho[i] = dr
-            dv[i, 0] = a0
-            dv[i, 1] = a1 if Y else 0.0
-            dv[i, 2] = a2 if Z else 0.0
-            maxmu[i] = mm
+                        cnd = alpha_u / rb * math.sqrt(abs(pi_ - P[j]) / rb) * (ui - u[j]) * (fac * r)
+                        de += mj * cnd
+                        if SYM:     # antisymmetric: (u_j - u_i), same dW/dr
+                            du[j] -= mi * cnd
+            if SYM:     # add to what the pairs (j < i, i) already gave i
+                drho[i] += dr
+                dv[i, 0] += a0
+                if Y:
+                    dv[i, 1] += a1
+                if Z:
+                    dv[i, 2] += a2
+                maxmu[i] = max(maxmu[i], mm)
+            else:
+                drho[i] = dr
+                dv[i, 0] = a0
+                dv[i, 1] = a1 if Y else 0.0
+                dv[i, 2] = a2 if Z else 0.0
+                maxmu[i] = mm
             if SOLID:
                 work = s00 * t00 + s11 * t11 + s22 * t22 + s01 * t01 + s02 * t02 + s12 * t12
-                du[i] = -work - asw + 0.5 * av
-                if CORR:        # gradv = G . L on the dim x dim block
-                    if DIM == 3:
-                        l00, l01, l02, l10, l11, l12, l20, l21, l22 = _inverse3(M00, M01, M02, M10, M11, M12,
-                                                                                M20, M21, M22)
-                        G00, G01, G02 = (G00 * l00 + G01 * l10 + G02 * l20, G00 * l01 + G01 * l11 + G02 * l21,
-                                         G00 * l02 + G01 * l12 + G02 * l22)
-                        G10, G11, G12 = (G10 * l00 + G11 * l10 + G12 * l20, G10 * l01 + G11 * l11 + G12 * l21,
-                                         G10 * l02 + G11 * l12 + G12 * l22)
-                        G20, G21, G22 = (G20 * l00 + G21 * l10 + G22 * l20, G20 * l01 + G21 * l11 + G22 * l21,
-                                         G20 * l02 + G21 * l12 + G22 * l22)
-                    elif DIM == 2:
-                        l00, l01, l10, l11 = _inverse2(M00, M01, M10, M11)
-                        G00, G01 = G00 * l00 + G01 * l10, G00 * l01 + G01 * l11
-                        G10, G11 = G10 * l00 + G11 * l10, G10 * l01 + G11 * l11
-                    else:
-                        if M00 != 0.0:
-                            G00 = G00 / M00
-                gradv[i, 0, 0] = G00
-                gradv[i, 0, 1] = G01
-                gradv[i, 0, 2] = G02
-                gradv[i, 1, 0] = G10
-                gradv[i, 1, 1] = G11
-                gradv[i, 1, 2] = G12
-                gradv[i, 2, 0] = G20
-                gradv[i, 2, 1] = G21
-                gradv[i, 2, 2] = G22
+                if SYM:
+                    du[i] += -work - asw + 0.5 * av
+                    gradv[i, 0, 0] += G00
+                    if CORR:
+                        mbuf[i, 0, 0] += M00
+                    if Y:
+                        gradv[i, 0, 1] += G01
+                        gradv[i, 1, 0] += G10
+                        gradv[i, 1, 1] += G11
+                        if CORR:
+                            mbuf[i, 0, 1] += M01
+                            mbuf[i, 1, 0] += M10
+                            mbuf[i, 1, 1] += M11
+                    if Z:
+                        gradv[i, 0, 2] += G02
+                        gradv[i, 1, 2] += G12
+                        gradv[i, 2, 0] += G20
+                        gradv[i, 2, 1] += G21
+                        gradv[i, 2, 2] += G22
+                        if CORR:
+                            mbuf[i, 0, 2] += M02
+                            mbuf[i, 1, 2] += M12
+                            mbuf[i, 2, 0] += M20
+                            mbuf[i, 2, 1] += M21
+                            mbuf[i, 2, 2] += M22
+                else:
+                    du[i] = -work - asw + 0.5 * av
+                    _store_gradv(gradv, i, G00, G01, G02, G10, G11, G12, G20, G21, G22,
+                                 M00, M01, M02, M10, M11, M12, M20, M21, M22)
             else:
-                du[i] = de
+                if SYM:
+                    du[i] += de
+                else:
+                    du[i] = de
+        if SYM and SOLID and CORR:      # gradv = G . L once every pair has been summed
+            for k in range(n):
+                i = order[k]
+                _store_gradv(gradv, i, gradv[i, 0, 0], gradv[i, 0, 1], gradv[i, 0, 2], gradv[i, 1, 0],
+                             gradv[i, 1, 1], gradv[i, 1, 2], gradv[i, 2, 0], gradv[i, 2, 1], gradv[i, 2, 2],
+                             mbuf[i, 0, 0], mbuf[i, 0, 1], mbuf[i, 0, 2], mbuf[i, 1, 0], mbuf[i, 1, 1],
+                             mbuf[i, 1, 2], mbuf[i, 2, 0], mbuf[i, 2, 1], mbuf[i, 2, 2])
 
     return kernel
 
 
 _VARIANTS = {}
 for _dim in (1, 2, 3):
-    for _rec in (False, True):
-        for _cond in (False, True):
-            _VARIANTS[(False, False, False, _dim, _rec, _cond)] = make_pair_loop(
-                False, dim=_dim, av_reconstruction=_rec, conductivity=_cond)
-    for _as in (False, True):
-        for _corr in (False, True):
-            _VARIANTS[(True, _as, _corr, _dim, False, False)] = make_pair_loop(True, _as, _corr, _dim)
-del _dim, _as, _corr, _rec, _cond
+    for _sym in (False, True):
+        for _rec in (False, True):
+            for _cond in (False, True):
+                _VARIANTS[(False, False, False, _dim, _rec, _cond, _sym)] = make_pair_loop(
+                    False, dim=_dim, av_reconstruction=_rec, conductivity=_cond, symmetric=_sym)
+        for _as in (False, True):
+            for _corr in (False, True):
+                _VARIANTS[(True, _as, _corr, _dim, False, False, _sym)] = make_pair_loop(
+                    True, _as, _corr, _dim, symmetric=_sym)
+del _dim, _as, _corr, _rec, _cond, _sym
 
 
 def pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: bool = False, dim: int = 3, *,
-              av_reconstruction: bool = False, conductivity: bool = False):
+              av_reconstruction: bool = False, conductivity: bool = False, symmetric: bool = False):
     """The shared kernel of a variant (built at import by :func:`make_pair_loop`, compiled on first use)."""
     key = (bool(solid), bool(artificial_stress), bool(correct_gradv), dim, bool(av_reconstruction),
-           bool(conductivity))
+           bool(conductivity), bool(symmetric))
     kern = _VARIANTS.get(key)
     if kern is None:
         make_pair_loop(solid, artificial_stress, correct_gradv, dim, av_reconstruction=av_reconstruction,
-                       conductivity=conductivity)    # raises the ValueError
+                       conductivity=conductivity, symmetric=symmetric)    # raises the ValueError
         raise ValueError(f"no pair-loop variant {key}")
     return kern
 

@@ -448,13 +448,16 @@ class Integrator:
     threads : numba threads for this integrator's kernels; None = 1 below ``serial_below``
         particles (parallel regions cost more than they save there, badly so on a loaded machine),
         else the caller's current numba.get_num_threads().
+    symmetric : pair loop that computes each pair once and adds its share to both particles
+        (serial; :mod:`sph.hydro`), or False for the gather loop (each pair twice, parallel).
+        None (default): symmetric when ``threads`` is 1.  The two agree to round-off (~1e-15).
     """
 
     def __init__(self, p, materials, modules=(), *, solid=None, artificial_stress=False, dp=None,
                  correction=False, alpha=1.0, beta=2.0, courant=0.3, accel_courant=0.3, density_courant=0.1, skin=0.1,
                  h_mode="evolve", eta_h=1.2, h_min=0.0, h_max=math.inf, dt_max=math.inf,
                  threads=None, serial_below=20000, density="continuity", skip_isolated=False,
-                 scheme="midpoint", av_reconstruction=False, conductivity=0.0):
+                 scheme="midpoint", av_reconstruction=False, conductivity=0.0, symmetric=None):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme={scheme!r} is not allowed; use one of {', '.join(map(repr, SCHEMES))}")
         self.scheme = scheme
@@ -490,9 +493,19 @@ class Integrator:
         self.alpha_u = float(conductivity)
         self._gradr = np.zeros((p.n if self.av_reconstruction else 0, 3, 3))   # velocity gradient, 1/s
         self._dissipation = self.av_reconstruction or self.alpha_u > 0
+        if threads is not None and not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
+            raise ValueError(f"threads={threads!r} is not allowed; use an integer in 1..{numba.config.NUMBA_NUM_THREADS}")
+        self.threads = threads if threads is not None else (1 if p.n < serial_below else None)
+        if symmetric is not None and not isinstance(symmetric, (bool, np.bool_)):
+            raise ValueError(f"symmetric={symmetric!r} is not allowed; use None (auto), True or False")
+        # serial runs compute each pair once (sph.hydro, symmetric=True); threads gather
+        self.symmetric = (self.threads == 1) if symmetric is None else bool(symmetric)
         # the compiled pair loop of this run (flags and dim are compile-time constants of the kernel)
         self._pair = pair_loop(self.solid, self.artificial_stress, self.correction and self.solid, p.dim,
-                               av_reconstruction=self.av_reconstruction, conductivity=self.alpha_u > 0)
+                               av_reconstruction=self.av_reconstruction, conductivity=self.alpha_u > 0,
+                               symmetric=self.symmetric)
+        # scratch of the symmetric loop: the correction matrix sums M (N,3,3)
+        self._mbuf = np.zeros((p.n if (self.symmetric and self.solid and self.correction) else 0, 3, 3))
         for name, val, lo in (("alpha", alpha, 0.0), ("beta", beta, 0.0)):
             if not (math.isfinite(val) and val >= lo):
                 raise ValueError(f"{name}={val!r} is not allowed; it must be a finite number >= {lo}")
@@ -513,9 +526,6 @@ class Integrator:
         self.density_courant = float(density_courant)
         self.h_mode, self.eta_h = h_mode, float(eta_h)
         self.h_min, self.h_max, self.dt_max = float(h_min), float(h_max), float(dt_max)
-        if threads is not None and not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
-            raise ValueError(f"threads={threads!r} is not allowed; use an integer in 1..{numba.config.NUMBA_NUM_THREADS}")
-        self.threads = threads if threads is not None else (1 if p.n < serial_below else None)
         self.nl = NeighbourList(p.n, p.dim, skin=skin)
         self.maxmu = np.zeros(p.n)
         self.fixed_idx = np.flatnonzero(p.fixed).astype(np.int64)
@@ -626,10 +636,10 @@ class Integrator:
                 velocity_gradient(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.h, p.dim, self._gradr)
             self._pair(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.sigma_eff, p.R, self.dp,
                        self.alpha, self.beta, p.drho, p.dv, p.du, p.gradv, self.maxmu, p.u, self._gradr,
-                       self.alpha_u)
+                       self.alpha_u, self._mbuf)
         else:
             self._pair(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.sigma_eff, p.R, self.dp,
-                       self.alpha, self.beta, p.drho, p.dv, p.du, p.gradv, self.maxmu)
+                       self.alpha, self.beta, p.drho, p.dv, p.du, p.gradv, self.maxmu, mbuf=self._mbuf)
         if self.h_mode == "evolve":
             _dh_evolve(p.h, p.rho, p.drho, p.dim, p.dh)
         else:

@@ -18,6 +18,7 @@ from sph.hydro import (ARTIFICIAL_STRESS_N, hydro_pair_loop, make_pair_loop, pai
 from sph.neighbours import NeighbourList
 
 TOL = 1e-12
+_E3 = np.zeros((0, 3, 3))
 SIGMA = {1: 2.0 / 3.0, 2: 10.0 / (7.0 * math.pi), 3: 1.0 / math.pi}
 
 
@@ -214,3 +215,69 @@ def test_dissipation_flags_are_hydro_only():
     with pytest.raises(ValueError, match="conductivity=1"):
         make_pair_loop(False, conductivity=1)
     assert pair_loop(False, dim=3, conductivity=True) is not pair_loop(False, dim=3)
+
+
+def _hydro_state(dim, n, seed):
+    x, v, m, rho, cs, h, _, _, _ = _scene(dim, n, seed=seed)
+    N = x.shape[0]
+    kind, par = eos.pack([eos.ideal_gas(5 / 3)])
+    u = 1.0 + np.random.default_rng(seed + 10).random(N)
+    P = np.empty_like(u)
+    eos.eos_all(rho, u, np.zeros(N, np.int32), kind, par, P, cs)
+    sig = np.zeros((N, 3, 3))
+    for a in range(3):
+        sig[:, a, a] = -P
+    return x, v, m, rho, cs, h, u, P, sig
+
+
+@pytest.mark.parametrize("dim,n,artificial_stress,correct", [(2, 900, True, True), (2, 900, False, False),
+                                                             (3, 1000, False, False), (3, 1000, True, True),
+                                                             (1, 300, False, True)])
+def test_symmetric_solid_variants_match_reference(dim, n, artificial_stress, correct):
+    """The serial symmetric loop (each pair once, j > i, its share added to both ends) gives the
+    same sums as the reference; the outputs start as NaN, so a rate it fails to zero shows."""
+    x, v, m, rho, cs, h, sig, R, dp = _scene(dim, n, seed=5 + dim)
+    N = x.shape[0]
+    nl = NeighbourList(N, dim, skin=0.1)
+    nl.build(x, h)
+    o = _outputs(N)
+    kern = pair_loop(True, artificial_stress, correct, dim, symmetric=True)
+    kern(nl.order, nl.start, nl.nb, x, v, m, rho, cs, cs, h, sig, R if artificial_stress else _E3, 1.1 * dp,
+         1.0, 2.0, o["drho"], o["dv"], o["du"], o["gradv"], o["maxmu"], mbuf=np.full((N, 3, 3), np.nan))
+    ref = _reference(x, v, m, rho, cs, h, sig, R if artificial_stress else None, 1.1 * dp, dim, 1.0, 2.0, correct)
+    _compare(o, ref, ("drho", "dv", "du", "gradv", "maxmu"))
+    assert np.all(o["dv"][:, dim:] == 0.0)
+    # momentum: sum_i m_i dv_i = 0 to round-off (each pair's two shares cancel exactly in exact arithmetic)
+    P_rate = np.abs((m[:, None] * o["dv"]).sum(axis=0)).max()
+    assert P_rate <= 1e-13 * np.abs(m[:, None] * o["dv"]).sum()
+
+
+@pytest.mark.parametrize("dim,n,rec,cond", [(1, 300, False, False), (2, 900, False, False), (3, 1000, False, False),
+                                           (3, 1000, True, True)])
+def test_symmetric_hydro_variants_match_reference(dim, n, rec, cond):
+    from sph.reconstruction import velocity_gradient
+    x, v, m, rho, cs, h, u, P, sig = _hydro_state(dim, n, seed=3 * dim + rec)
+    N = x.shape[0]
+    nl = NeighbourList(N, dim, skin=0.1)
+    nl.build(x, h)
+    gradr = np.zeros((N, 3, 3))
+    if rec:
+        velocity_gradient(nl.order, nl.start, nl.nb, x, v, m, rho, h, dim, gradr)
+    o = _outputs(N)
+    kern = pair_loop(False, dim=dim, av_reconstruction=rec, conductivity=cond, symmetric=True)
+    kern(nl.order, nl.start, nl.nb, x, v, m, rho, P, cs, h, _E3, _E3, 0.0, 1.0, 2.0,
+         o["drho"], o["dv"], o["du"], o["gradv"], o["maxmu"], u, gradr if rec else _E3, 0.7 if cond else 0.0)
+    ref = _reference(x, v, m, rho, cs, h, sig, None, 0.0, dim, 1.0, 2.0, False,
+                     gradr=gradr if rec else None, u=u, alpha_u=0.7 if cond else 0.0)
+    _compare(o, ref, ("drho", "dv", "du", "maxmu"))
+    assert np.all(o["dv"][:, dim:] == 0.0)
+    assert np.all(np.isnan(o["gradv"]))
+    # total energy rate sum m (v.dv + du) = 0 to round-off (the hydro sums conserve energy pairwise)
+    e_rate = np.sum(m * (np.sum(v * o["dv"], axis=1) + o["du"]))
+    assert abs(e_rate) <= 1e-12 * np.sum(m * (np.abs(np.sum(v * o["dv"], axis=1)) + np.abs(o["du"])))
+
+
+def test_symmetric_flag_is_a_separate_variant():
+    assert pair_loop(True, True, True, 2, symmetric=True) is not pair_loop(True, True, True, 2)
+    with pytest.raises(ValueError, match="symmetric"):
+        make_pair_loop(True, symmetric=1)

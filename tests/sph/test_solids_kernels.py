@@ -175,3 +175,28 @@ def test_artificial_stress_only_positive_principal_stresses():
     R1 = np.empty_like(comp)
     artificial_stress_tensor(comp, np.ones(1), 0.3, R1, np.empty_like(comp), np.empty_like(comp), np.empty((1, 3)))
     assert np.all(R1 == 0)
+
+
+def test_artificial_stress_plane_states_closed_form():
+    """Stresses without xz/yz coupling (2-D runs) take the closed-form path: same R as numpy's
+    eigh to 1e-12, in every sign case of the xy block (both principal values > 0, < 0, mixed)."""
+    rng = np.random.default_rng(7)
+    n = 600
+    A = rng.normal(size=(n, 2, 2))
+    sig = np.zeros((n, 3, 3))
+    sig[:, :2, :2] = A + A.transpose(0, 2, 1)
+    sig[:, 2, 2] = rng.normal(size=n)
+    sig *= 10.0 ** rng.uniform(3, 9, n)[:, None, None]      # dyn/cm^2 over six decades
+    shift = 5.0 * np.abs(sig[:, :2, :2]).max(axis=(1, 2))[:, None, None] * np.eye(2)
+    sig[:200, :2, :2] += shift[:200]           # both in-plane principal values positive
+    sig[200:400, :2, :2] -= shift[200:400]     # both negative; the rest mostly mixed
+    sig[0, :2, :2] = 2.0 * np.eye(2)           # degenerate block (l1 = l2)
+    rho = rng.uniform(0.5, 3, n)
+    R = np.empty_like(sig); work = np.empty_like(sig); V = np.empty_like(sig); w = np.empty((n, 3))
+    artificial_stress_tensor(sig, rho, 0.3, R, work, V, w)
+    ws, Vs = np.linalg.eigh(sig)
+    ref = np.einsum("nij,nj,nkj->nik", Vs, -0.3 * np.maximum(ws, 0) / rho[:, None] ** 2, Vs)
+    scale = np.linalg.norm(sig, axis=(1, 2)) / rho ** 2
+    assert np.max(np.linalg.norm(R - ref, axis=(1, 2)) / scale) < 1e-12
+    lam = np.linalg.eigvalsh(sig[:, :2, :2])
+    assert (lam[:, 0] > 0).sum() >= 150 and (lam[:, 1] < 0).sum() >= 150 and ((lam[:, 0] < 0) & (lam[:, 1] > 0)).sum() >= 100
