@@ -14,7 +14,11 @@ Solver options (keys of ``ImpactSpec.options`` that are not scene-builder keywor
 ``plastic`` (True: von Mises yielding), ``gravity_analysis`` (True: bound aggregate in the analysis),
 ``skip_isolated`` (True: particles with no neighbour move ballistically and skip the pair loops
 and the EOS; exact, see ``sph.integrate``), ``scheme`` ("midpoint", the default and what the
-reproduction campaigns used, or "leapfrog": one force evaluation per step, ``sph.integrate``).
+reproduction campaigns used, or "leapfrog": one force evaluation per step, ``sph.integrate``),
+``density_floor`` (1e-3: a particle's density is held at 1e-3 of its material's rho0,
+``sph.integrate.Integrator``; without it one impactor particle thinned out in the debris of a
+3 m head-on impact dragged the step to 1e-7 s and the run stalled; runs in which no particle
+gets below 1e-2 rho0 are bit-identical with and without it, so the earlier campaign runs stand).
 
 No self-gravity acts during the impact (Sect. 3.2): gravity enters through the overburden in
 the fracture criterion and through the bound-aggregate analysis of the final state.
@@ -32,7 +36,7 @@ from qdstar.tables import material as _material
 from .run import EndMonitor, ImpactSpec, escape_speed
 
 SOLVER_OPTIONS = {"artificial_stress": None, "courant": 0.3, "correction": False, "plastic": True,
-                  "gravity_analysis": True, "skip_isolated": True, "scheme": "midpoint"}
+                  "gravity_analysis": True, "skip_isolated": True, "scheme": "midpoint", "density_floor": 1e-3}
 
 
 def split_options(options) -> tuple[dict, dict]:
@@ -56,7 +60,8 @@ def build(spec: ImpactSpec):
     modules = solids.solid_modules(list(scene.materials), plastic=bool(sopt["plastic"]),
                                    lithostatic=scene.lithostatic_modules(), artificial_stress=eps_as)
     kw = dict(solid=True, courant=float(sopt["courant"]), correction=bool(sopt["correction"]),
-              skip_isolated=bool(sopt["skip_isolated"]), scheme=str(sopt["scheme"]))
+              skip_isolated=bool(sopt["skip_isolated"]), scheme=str(sopt["scheme"]),
+              density_floor=float(sopt["density_floor"]))
     if eps_as is not None:
         kw.update(artificial_stress=True, dp=float(scene.spacing[0]))
     sim = Simulation(p, materials, modules, **kw)

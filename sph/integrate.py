@@ -236,6 +236,31 @@ def _leapfrog_drift(ys, halves, rates, dt):
         x[k] = x[k] + dt * vh[k]
 
 
+#: particles below this multiple of the density floor do not limit the time step
+DENSITY_FLOOR_EXEMPT = 10.0
+
+
+@njit(cache=True)
+def _hold_density_floor(rho, drho, dh, floor, exempt):
+    """drho_i = 0 where rho_i <= floor_i and drho_i < 0 (g/cm^3, g/cm^3/s): a particle that has
+    expanded to the floor stops expanding; dh_i = 0 where rho_i <= exempt_i and dh_i > 0: below
+    10x the floor h stops growing (its continuity rate, hence dh/h, is inflated by the ratio of
+    its neighbours' density to its own)."""
+    for i in range(rho.shape[0]):
+        if rho[i] <= floor[i] and drho[i] < 0.0:
+            drho[i] = 0.0
+        if rho[i] <= exempt[i] and dh[i] > 0.0:
+            dh[i] = 0.0
+
+
+@njit(cache=True)
+def _clamp_density_floor(rho, floor):
+    """rho_i = max(rho_i, floor_i) (g/cm^3) after an update that overshot within one step."""
+    for i in range(rho.shape[0]):
+        if rho[i] < floor[i]:
+            rho[i] = floor[i]
+
+
 _EXP_MASK = np.uint64(0x7FF0000000000000)
 
 
@@ -368,9 +393,13 @@ def _eos_skip(act, iso, rho, u, mat, kind, par, P, cs, rho_e, u_e):
 
 
 @njit(cache=True)
-def _dt_limits(h, cs, maxmu, dv, rho, drho, alpha, beta):
-    """(min_i h/(c + 1.2(alpha c + beta maxmu)), min_i sqrt(h/|a|), min_i rho/|drho/dt|) in s."""
+def _dt_limits(h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt):
+    """(min_i h/(c + 1.2(alpha c + beta maxmu)), min_i sqrt(h/|a|), min_i rho/|drho/dt|) in s.
+
+    rho_exempt (N,) g/cm^3 or size 0: particles with rho_i <= rho_exempt_i are left out of the
+    density limit (those near the density floor, which protects their density instead)."""
     n = h.shape[0]
+    exempt = rho_exempt.shape[0] > 0
     dtc = np.inf
     dta = np.inf
     dtr = np.inf
@@ -380,6 +409,8 @@ def _dt_limits(h, cs, maxmu, dv, rho, drho, alpha, beta):
         a = math.sqrt(dv[i, 0] ** 2 + dv[i, 1] ** 2 + dv[i, 2] ** 2)
         t2 = math.sqrt(h[i] / a) if a > 0.0 else np.inf
         t3 = rho[i] / abs(drho[i]) if drho[i] != 0.0 else np.inf
+        if exempt and rho[i] <= rho_exempt[i]:
+            t3 = np.inf
         dtc = min(dtc, t1)
         dta = min(dta, t2)
         dtr = min(dtr, t3)
@@ -445,6 +476,16 @@ class Integrator:
         over the neighbours per evaluation (:func:`sph.reconstruction.velocity_gradient`).  Off by default.
     conductivity : alpha_u of the Price (2008) artificial conductivity (hydro only; 0 = off, the
         default; 1 is Price's value), a compile-time variant of the pair loop.
+    density_floor : fraction of each particle's material rho0 below which its density is held
+        (0 = off, the default).  With the continuity equation drho_i = sum_j m_j v_ij . grad W
+        the rate of a particle much thinner than its neighbours scales with their density, not
+        with its own, so a particle left behind in an expanding debris cloud runs to rho -> 0 and
+        the density limit of the step (density_courant rho/|drho|) collapses (seen: an impactor
+        particle at 3.5e-4 rho0 forcing dt ~ 1e-7 s, 20x below Courant, in a 3 m basalt impact).
+        At the floor drho (hence dh) is set to 0 while it is negative, and rho is clamped after
+        every update; particles below ``DENSITY_FLOOR_EXEMPT`` (10) x the floor are left out of
+        the density limit of the step (the floor protects them) and their h stops growing.  A run in which no particle
+        gets below 10x the floor is bit-identical to one without it.
     threads : numba threads for this integrator's kernels; None = 1 below ``serial_below``
         particles (parallel regions cost more than they save there, badly so on a loaded machine),
         else the caller's current numba.get_num_threads().
@@ -457,7 +498,8 @@ class Integrator:
                  correction=False, alpha=1.0, beta=2.0, courant=0.3, accel_courant=0.3, density_courant=0.1, skin=0.1,
                  h_mode="evolve", eta_h=1.2, h_min=0.0, h_max=math.inf, dt_max=math.inf,
                  threads=None, serial_below=20000, density="continuity", skip_isolated=False,
-                 scheme="midpoint", av_reconstruction=False, conductivity=0.0, symmetric=None):
+                 scheme="midpoint", av_reconstruction=False, conductivity=0.0, symmetric=None,
+                 density_floor=0.0):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme={scheme!r} is not allowed; use one of {', '.join(map(repr, SCHEMES))}")
         self.scheme = scheme
@@ -491,6 +533,20 @@ class Integrator:
                              "hydro-only terms; they need solid=False")
         self.av_reconstruction = bool(av_reconstruction)
         self.alpha_u = float(conductivity)
+        if not (isinstance(density_floor, (int, float)) and 0.0 <= density_floor < 1.0):
+            raise ValueError(f"density_floor={density_floor!r} is not allowed; it must be a number in [0, 1) "
+                             "(a fraction of each material's rho0; 0 = off)")
+        self._rho_floor = None
+        self._rho_exempt = np.zeros(0)
+        if density_floor > 0:
+            rho0 = np.array([getattr(m, "rho0", np.nan) for m in self.materials], dtype=float)
+            if not np.all(np.isfinite(rho0) & (rho0 > 0)):
+                bad = [getattr(m, "name", repr(m)) for m, r in zip(self.materials, rho0) if not (r > 0)]
+                raise ValueError(f"density_floor={density_floor!r} needs a reference density rho0 for every "
+                                 f"material; {', '.join(bad)} has none")
+            self._rho_floor = density_floor * rho0[p.mat]       # g/cm^3 per particle
+            self._rho_exempt = DENSITY_FLOOR_EXEMPT * self._rho_floor
+        self.density_floor = float(density_floor)
         self._gradr = np.zeros((p.n if self.av_reconstruction else 0, 3, 3))   # velocity gradient, 1/s
         self._dissipation = self.av_reconstruction or self.alpha_u > 0
         if threads is not None and not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
@@ -644,6 +700,8 @@ class Integrator:
             _dh_evolve(p.h, p.rho, p.drho, p.dim, p.dh)
         else:
             p.dh[:] = 0.0
+        if self._rho_floor is not None:
+            _hold_density_floor(p.rho, p.drho, p.dh, self._rho_floor, self._rho_exempt)
         for mod in self.modules:
             mod.rates(p, t)
         if self.fixed_idx.size:
@@ -655,7 +713,8 @@ class Integrator:
     def timestep(self) -> float:
         """dt (s) from the current rates (call after :meth:`evaluate`)."""
         p = self.p
-        dtc, dta, dtr = _dt_limits(p.h, p.cs, self.maxmu, p.dv, p.rho, p.drho, self.alpha, self.beta)
+        dtc, dta, dtr = _dt_limits(p.h, p.cs, self.maxmu, p.dv, p.rho, p.drho, self.alpha, self.beta,
+                                   self._rho_exempt)
         parts = {"courant": self.courant * dtc, "acceleration": self.accel_courant * dta,
                  "density": self.density_courant * dtr, "dt_max": self.dt_max}
         for mod, name in self._dt_names:
@@ -676,6 +735,8 @@ class Integrator:
     def _update(self, a):
         ys, y0s, rates = self._views()[:3]
         _axpy_all(ys, y0s, rates, a)
+        if self._rho_floor is not None:
+            _clamp_density_floor(self.p.rho, self._rho_floor)
         if self.h_mode == "density":
             _h_from_density(self.p.h, self.p.m, self.p.rho, self.eta_h, self.p.dim)
 
@@ -710,10 +771,14 @@ class Integrator:
             self._update(dt)                       # corrector
         else:
             _leapfrog_drift(ys, y0s, rates, dt)    # y0s <- y_half, v_half; x1; predicted y1*
+            if self._rho_floor is not None:
+                _clamp_density_floor(p.rho, self._rho_floor)
             if self.h_mode == "density":
                 _h_from_density(p.h, p.m, p.rho, self.eta_h, p.dim)
             self.evaluate(t + dt)                  # f1 at (x1, y1*)
             _axpy_all(*self._v[5], 0.5 * dt)       # y1 = y_half + dt/2 f1 (every field but x)
+            if self._rho_floor is not None:
+                _clamp_density_floor(p.rho, self._rho_floor)
             if self.h_mode == "density":
                 _h_from_density(p.h, p.m, p.rho, self.eta_h, p.dim)
         # leapfrog: f1 serves as the next step's f0 unless the state is changed below

@@ -25,7 +25,7 @@ __all__ = ["Simulation"]
 _OPTION_KEYS = ("solid", "artificial_stress", "dp", "correction", "alpha", "beta", "courant",
                 "accel_courant", "density_courant", "skin", "h_mode", "eta_h", "h_min", "h_max", "dt_max", "threads",
                 "serial_below", "density", "skip_isolated", "scheme", "av_reconstruction",
-                "conductivity")
+                "conductivity", "symmetric", "density_floor")
 
 
 def _next_on_grid(t, dt):
