@@ -81,6 +81,9 @@ EXTRA_CAMPAIGNS = (
     (ROOT / "examples" / "reproduction_basalt_5kms_45deg.toml", ROOT / "data" / "reproduction" / "basalt_5kms" / "results.nc"),
     (ROOT / "examples" / "reproduction_ice_3kms_45deg.toml", ROOT / "data" / "reproduction" / "ice_3kms" / "results.nc"),
 )
+#: the test of hypothesis 7: 75 deg with the impactor aimed at the surface point (TOML, results.nc)
+AIM_TEST = (ROOT / "examples" / "reproduction_aim_surface_75deg.toml",
+            ROOT / "data" / "reproduction" / "aim_surface_75deg" / "results.nc")
 #: the gravity-regime resolution study (TOML, results.nc, runs directory: the main campaign's)
 CONVERGENCE = (ROOT / "examples" / "reproduction_convergence_10km.toml",
                ROOT / "data" / "reproduction" / "convergence_10km" / "results.nc",
@@ -273,6 +276,7 @@ class Report:
     extras: list = field(default_factory=list)        # CampaignSection of the single-angle campaigns (run())
     convergence: object = None                        # Convergence of the resolution study (run())
     selection: list = field(default_factory=list)     # selection_check rows (run())
+    aim_test: object = None                           # CampaignSection of the b = R_t sin(alpha) test (run())
 
 
 def _angle_factor(angle: float) -> float:
@@ -1310,7 +1314,81 @@ def _grazing_hypothesis(rep: Report) -> str:
             "\"reach about a factor 10\" (Sect. 4.1).  This feeds the Shoemaker means (75 deg carries weight "
             "sin 2 alpha in Eq. 4) and so Table III's comparison.  Test: the 60 and 75 deg groups with the "
             "impactor aimed at the surface point at alpha (b = R_t sin alpha), or Q counted with the "
-            "intercepted mass only.")
+            "intercepted mass only." + _overweight_text(rep))
+
+
+def _overweight_text(rep: Report) -> str:
+    """Runs whose largest remnant outweighs the target (f > 1): at grazing angles and large Q the
+    impactor (then more massive than the target) stays bound to it, f(Q) turns upwards and the
+    driver cannot bracket f = 0.5 (the groups listed as not converged)."""
+    over = []
+    for g in rep.groups:
+        f = np.asarray(g.f, float)
+        if f.size and np.nanmax(f) > 1.0:
+            q = np.asarray(g.q_runs, float)
+            over.append(f"{_rlabel(g.radius)}/{g.angle:g} deg ({int(np.sum(f > 1))} of {f.size} runs, f up to "
+                        f"{np.nanmax(f):.2f} at Q = {q[np.nanargmax(f)]:.2g} erg/g, {g.status})")
+    if not over:
+        return ""
+    return ("  In " + "; ".join(over) + " the largest remnant outweighs the target (f > 1): at these Q the "
+            "impactor is more massive than the target (m_p/M_t = 2Q/v^2), mostly misses it, and what is "
+            "bound includes impactor mass, so f(Q) turns upwards and f = 0.5 may never be bracketed.")
+
+
+def _aim_test_section(rep: Report, sec) -> str:
+    """Section 7.1: Q_D* at 75 deg with b = R_t sin(alpha) (``sec``, the aim-test campaign) beside
+    the main campaign's b = (R_t + R_p) sin(alpha) and 0 deg, and the intercepted fractions."""
+    from sph.scenarios import intercepted_fraction
+
+    d = rep.design
+    main = {(g.radius, g.angle): g for g in rep.groups}
+    surf = {(g.radius, g.angle): g for g in sec.report.groups}
+    L = ["### 7.1 Test of hypothesis 7: the impactor aimed at the surface point (b = R_t sin alpha)", ""]
+    L.append(f"Campaign `{sec.design.name}` ({_rel(sec.config) if sec.config else 'design given'}; "
+             f"{sec.report.n_runs} runs, {sec.n_done} of {len(sec.report.groups)} groups done): the same "
+             "settings as the main campaign except the [scene] `aim = \"surface\"` (`sph.scenarios.build_impact`). "
+             "Intercepted = the share of the impactor's cross-section whose path meets the target at that "
+             "Q_D* (`sph.scenarios.intercepted_fraction`, R_p/R_t = (2 Q_D*/v^2)^(1/3)).")
+    L.append("")
+    L.append("| R | Q_D*(0 deg) | Q_D*(75), b = (R_t+R_p) sin a | Q_D*(75), b = R_t sin a | 75/0, (R_t+R_p) | "
+             "75/0, R_t | intercepted, (R_t+R_p) | intercepted, R_t | runs (R_t) | f of the runs (R_t aim, Q order) |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    ratios = []
+    for a_ in sec.design.angles:
+        for R in sec.design.radii:
+            g0, gc, gs = main.get((R, 0.0)), main.get((R, a_)), surf.get((R, a_))
+
+            def q(g):
+                return g.q_dstar if g is not None and g.status == "done" and np.isfinite(g.q_dstar) else math.nan
+
+            q0, qc, qs = q(g0), q(gc), q(gs)
+
+            def frac(qd, aim):
+                if not np.isfinite(qd):
+                    return "-"
+                rp = (2.0 * qd / d.velocity**2) ** (1.0 / 3.0)
+                return f"{intercepted_fraction(1.0, rp, a_, aim=aim):.3f}"
+
+            rc = qc / q0 if np.isfinite(qc) and np.isfinite(q0) else math.nan
+            rs = qs / q0 if np.isfinite(qs) and np.isfinite(q0) else math.nan
+            if np.isfinite(rs):
+                ratios.append((R, rc, rs))
+            st = gs.status if gs is not None else "pending"
+            L.append(f"| {_rlabel(R)} | {_e(q0)} | {_e(qc)} | {_e(qs)} ({st}) | "
+                     f"{'-' if not np.isfinite(rc) else f'{rc:.1f}'} | {'-' if not np.isfinite(rs) else f'{rs:.1f}'} | "
+                     f"{frac(qc, 'contact')} | {frac(qs, 'surface')} | {gs.n_runs if gs else 0} | "
+                     f"{' '.join(f'{x:.2f}' for x in (gs.f if gs else ()))} |")
+    L.append("")
+    if ratios:
+        lo = min(r[2] for r in ratios)
+        hi = max(r[2] for r in ratios)
+        txt = ", ".join(f"{_rlabel(R)} {rs:.1f} (was {rc:.1f})" for R, rc, rs in ratios if np.isfinite(rc))
+        L.append(f"Measured: with the surface aim Q_D*(75 deg)/Q_D*(0 deg) = {txt}; range {lo:.1f}-{hi:.1f} "
+                 "against the paper's \"about a factor 10\" (Sect. 4.1).")
+    else:
+        L.append("No 75-deg group of the test is done yet: nothing measured.")
+    L.append("")
+    return "\n".join(L)
 
 
 def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: list[str],
@@ -1687,6 +1765,8 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
       "the strength regime.  Test: as 1.")
     w(_grazing_hypothesis(rep))
     w("")
+    if rep.aim_test is not None:
+        w(_aim_test_section(rep, rep.aim_test))
     if rep.messages:
         w("Messages of the fit pipeline:")
         w("")
@@ -1727,13 +1807,15 @@ def run(results: Path | None, out: Path, *, config: Path = DEFAULT_CONFIG, runs_
         design: Design | None = None, command: str = "python -m benchmarks.reproduction_report",
         convergence_md: Path = CONVERGENCE_MD, qdstar_md: Path = QDSTAR_MD, extras=(),
         convergence=None, late_time_md: Path | None = LATE_TIME_MD, figures: bool = True,
-        run_choice_md: Path | None = RUN_CHOICE_MD) -> tuple[Report, Path]:
+        run_choice_md: Path | None = RUN_CHOICE_MD, aim_test=None) -> tuple[Report, Path]:
     """Analyse, draw and write ``out/reproduction.md``; returns the main report and the markdown path.
 
     ``results``/``runs_dir``/``config`` (or ``design``): the main, all-angle campaign.  ``extras``:
     (config or :class:`Design`, results, runs_dir or None) per single-angle campaign (runs_dir None:
     ``runs/`` next to its results).  ``convergence``: (config or Design, results, runs_dir) of the
-    resolution study, or None.  Every design is read before any data, so a bad config fails first.
+    resolution study, or None.  ``aim_test``: (config, results) of the b = R_t sin(alpha) test of
+    hypothesis 7 (section 7.1; run files in ``runs/`` next to results), or None.  Every design is
+    read before any data, so a bad config fails first.
     The sections of the extras and the study are attached to the returned report
     (``rep.extras``, ``rep.convergence``, ``rep.selection``).  ``figures=False`` skips drawing (the
     markdown says so): matplotlib's savefig is most of the time of a run.
@@ -1747,9 +1829,16 @@ def run(results: Path | None, out: Path, *, config: Path = DEFAULT_CONFIG, runs_
         c, r, rd = convergence
         conv_spec = (_design_of(c), Path(r) if r is not None else None, Path(rd) if rd is not None else None,
                      None if isinstance(c, Design) else Path(c))
+    aim_spec = None
+    if aim_test is not None:
+        c, r = aim_test
+        aim_spec = (_design_of(c), Path(r), Path(r).parent / "runs", None if isinstance(c, Design) else Path(c))
     cache: dict = {}
     main_sec = load_campaign(config, results, runs_dir, design=design, cache=cache)
     rep = main_sec.report
+    if aim_spec is not None:
+        dx, r, rd, cfg = aim_spec
+        rep.aim_test = load_campaign(cfg, r, rd, design=dx, cache=cache)
     notes = rep.notes
     rep.extras = [load_campaign(cfg, r, rd, design=dx, cache=cache) for dx, r, rd, cfg in ex_specs]
     if conv_spec is not None:
@@ -1808,6 +1897,10 @@ def main(argv=None) -> int:
     p.add_argument("--convergence-runs-dir", default=str(CONVERGENCE[2]),
                    help="run files of the resolution study (default: %(default)s)")
     p.add_argument("--no-convergence", action="store_true", help="no gravity-regime resolution section")
+    p.add_argument("--aim-test", nargs=2, metavar=("CONFIG", "RESULTS"), default=None,
+                   help="the b = R_t sin(alpha) test of hypothesis 7 (default: "
+                        f"{_rel(AIM_TEST[0])} {_rel(AIM_TEST[1])})")
+    p.add_argument("--no-aim-test", action="store_true", help="no section 7.1")
     p.add_argument("--out", default=str(ROOT / "docs"), help="output directory (default: %(default)s)")
     args = argv if argv is not None else sys.argv[1:]
     try:
@@ -1820,10 +1913,11 @@ def main(argv=None) -> int:
     conv = None if a.no_convergence else (
         *(Path(x) for x in (a.convergence or CONVERGENCE[:2])),
         None if a.convergence_runs_dir == "none" else Path(a.convergence_runs_dir))
+    aim = None if a.no_aim_test else tuple(Path(x) for x in (a.aim_test or AIM_TEST))
     cmd = "python -m benchmarks.reproduction_report" + (f" {' '.join(args)}" if args else "")
     try:
         rep, md = run(res, Path(a.out), config=Path(a.config), runs_dir=runs_dir, command=cmd.strip(),
-                      extras=extras, convergence=conv)
+                      extras=extras, convergence=conv, aim_test=aim)
     except (ValueError, FileNotFoundError) as exc:
         print(f"reproduction_report: {exc}", file=sys.stderr)
         return 2
@@ -1833,6 +1927,8 @@ def main(argv=None) -> int:
         msg += f"; {s.design.label}: {s.n_done} of {len(s.report.groups)} done, {s.report.n_runs} runs"
     if rep.convergence is not None:
         msg += f"; resolution study: {rep.convergence.n_done} of {len(rep.convergence.rows)} done"
+    if rep.aim_test is not None:
+        msg += f"; hypothesis-7 test: {rep.aim_test.n_done} of {len(rep.aim_test.report.groups)} done"
     print(msg + ")")
     return 0
 

@@ -390,3 +390,36 @@ def test_grazing_hypothesis_gives_the_intercepted_fraction_of_each_group():
     assert f"10 km/75 deg R_p/R_t = {rp:.2f}, {intercepted_fraction(1.0, rp, 75.0):.3f}" in text
     assert f"10 km {g.q_dstar / g0.q_dstar:.1f}" in text
     assert text.count("deg R_p/R_t") == 16          # 8 radii x (60, 75)
+
+
+def test_runs_whose_remnant_outweighs_the_target_are_named():
+    rep = rr.analyse(_campaign(), DESIGN)
+    assert rr._overweight_text(rep) == ""           # the synthetic law keeps f <= 1
+    g = next(g for g in rep.groups if g.radius == 1e6 and g.angle == 75.0)
+    g.f = (0.9, 1.4, 2.1)
+    g.q_runs = (1e9, 5e10, 1e11)
+    text = rr._overweight_text(rep)
+    assert "10 km/75 deg (2 of 3 runs, f up to 2.10 at Q = 1e+11 erg/g" in text
+
+
+def test_aim_test_section_compares_both_conventions():
+    """Section 7.1 from a main campaign (Table III law) and an aim-test campaign from half that law:
+    the 75/0 ratios of both conventions and the intercepted fraction with aim="surface"."""
+    from sph.scenarios import intercepted_fraction
+
+    rep = rr.analyse(_campaign(), DESIGN)
+    half = dataclasses.replace(PUB, Q0=0.5 * PUB.Q0, B=0.5 * PUB.B)
+    d75 = rr.Design(material="basalt", velocity=3.0e5, radii=(3.0, 1e6), angles=(75.0,), n_target=5000,
+                    name="aim_test")
+    ds = synthetic_dataset([half], radii=(3.0, 1e6), angles=(75.0,), **KW)
+    sec = rr.CampaignSection(design=d75, report=rr.analyse(ds, d75))
+    text = rr._aim_test_section(rep, sec)
+    m = {(g.radius, g.angle): g for g in rep.groups}
+    s = {(g.radius, g.angle): g for g in sec.report.groups}
+    r_main = m[(1e6, 75.0)].q_dstar / m[(1e6, 0.0)].q_dstar
+    r_surf = s[(1e6, 75.0)].q_dstar / m[(1e6, 0.0)].q_dstar
+    assert r_surf < r_main
+    assert f"10 km {r_surf:.1f} (was {r_main:.1f})" in text
+    rp = (2 * s[(1e6, 75.0)].q_dstar / 3.0e5**2) ** (1 / 3)
+    assert f"{intercepted_fraction(1.0, rp, 75.0, aim='surface'):.3f}" in text
+    assert "2 of 2 groups done" in text
