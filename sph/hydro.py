@@ -81,7 +81,7 @@ from numba import njit, prange
 
 from .kernel import dw_shape, hpow, sigma, w_shape
 
-__all__ = ["make_pair_loop", "pair_loop", "hydro_pair_loop", "solid_pair_loop", "solid_pair_loop_as",
+__all__ = ["make_pair_loop", "pair_loop", "hydro_pair_loop", "solid_pair_loop", "solid_pair_loop_as", "zero_rates",
            "density_summation", "ARTIFICIAL_STRESS_N"]
 
 ARTIFICIAL_STRESS_N = 4
@@ -106,6 +106,24 @@ def _inverse3(m00, m01, m02, m10, m11, m12, m20, m21, m22):
     return (c00 / det, (m02 * m21 - m01 * m22) / det, (m01 * m12 - m02 * m11) / det,
             c01 / det, (m00 * m22 - m02 * m20) / det, (m02 * m10 - m00 * m12) / det,
             c02 / det, (m01 * m20 - m00 * m21) / det, (m00 * m11 - m01 * m10) / det)
+
+
+@njit(cache=True)
+def zero_rates(idx, drho, dv, du, maxmu, gradv):
+    """Set the rates of the particles ``idx`` to 0 (what a pair loop gives an empty neighbour
+    list).  Arrays of size 0 are skipped (gradv of a hydro run; only gradv to zero a scratch)."""
+    for q in range(idx.shape[0]):
+        i = idx[q]
+        if drho.shape[0]:
+            drho[i] = 0.0
+            du[i] = 0.0
+            maxmu[i] = 0.0
+            for c in range(3):
+                dv[i, c] = 0.0
+        if gradv.shape[0]:
+            for a in range(3):
+                for b in range(3):
+                    gradv[i, a, b] = 0.0
 
 
 @njit(cache=True, inline="always")
@@ -194,19 +212,9 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
                drho, dv, du, gradv, maxmu, u=None, gradr=None, alpha_u=0.0, mbuf=None):
         n = order.shape[0]
         if SYM:     # the rates are sums over both ends of every pair: start from zero
-            for k in range(n):
-                i = order[k]
-                drho[i] = 0.0
-                du[i] = 0.0
-                maxmu[i] = 0.0
-                for a in range(3):
-                    dv[i, a] = 0.0
-                if SOLID:
-                    for a in range(3):
-                        for b in range(3):
-                            gradv[i, a, b] = 0.0
-                            if CORR:
-                                mbuf[i, a, b] = 0.0
+            zero_rates(order, drho, dv, du, maxmu, gradv if SOLID else gradv[:0])
+            if CORR:
+                zero_rates(order, drho[:0], dv[:0], du[:0], maxmu[:0], mbuf)
         for k in prange(n):
             i = order[k]
             rhoi = rho[i]

@@ -111,7 +111,7 @@ import numpy as np
 from numba import njit, prange
 
 from .eos import eos_all, pack, pressure_sound_speed
-from .hydro import density_summation, pair_loop
+from .hydro import density_summation, pair_loop, zero_rates
 from .neighbours import NeighbourList
 from .reconstruction import velocity_gradient
 
@@ -351,23 +351,6 @@ def _isolated_limits(h_build, skin, iso, dnn, hmax, lim):
         b = 0.5 * (dnn[q] - (1.0 + skin) * (h_build[i] + hmax))
         if b > lim[i]:
             lim[i] = b
-
-
-@njit(cache=True)
-def _zero_isolated(iso, drho, dv, du, maxmu, gradv):
-    """Rates of the isolated particles iso: the values the pair loop gives an empty list (0)."""
-    solid = gradv.shape[0] > 0
-    for q in range(iso.shape[0]):
-        i = iso[q]
-        drho[i] = 0.0
-        du[i] = 0.0
-        maxmu[i] = 0.0
-        for c in range(3):
-            dv[i, c] = 0.0
-        if solid:
-            for a in range(3):
-                for b in range(3):
-                    gradv[i, a, b] = 0.0
 
 
 @njit(parallel=True, cache=True)
@@ -679,7 +662,7 @@ class Integrator:
         if self.skip_isolated:
             _eos_skip(self._act[2], self._act[3], p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs,
                       self._rho_e, self._u_e)
-            _zero_isolated(self._act[3], p.drho, p.dv, p.du, self.maxmu,
+            zero_rates(self._act[3], p.drho, p.dv, p.du, self.maxmu,
                            p.gradv if self.solid else p.gradv[:0])
         else:
             eos_all(p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs)

@@ -171,6 +171,20 @@ def test_factory_caches_variants_and_rejects_bad_flags():
         make_pair_loop(False, correct_gradv=True)
 
 
+def _hydro_state(dim, n, seed, u_seed=None):
+    """Gas scene (ideal gas 5/3) of _scene with u in [1, 2) and sig = -P I."""
+    x, v, m, rho, cs, h, _, _, _ = _scene(dim, n, seed=seed)
+    N = x.shape[0]
+    kind, par = eos.pack([eos.ideal_gas(5 / 3)])
+    u = 1.0 + np.random.default_rng(seed + 10 if u_seed is None else u_seed).random(N)
+    P = np.empty_like(u)
+    eos.eos_all(rho, u, np.zeros(N, np.int32), kind, par, P, cs)
+    sig = np.zeros((N, 3, 3))
+    for a in range(3):
+        sig[:, a, a] = -P
+    return x, v, m, rho, cs, h, u, P, sig
+
+
 @pytest.mark.parametrize("dim,n,rec,cond", [(3, 1000, True, False), (3, 1000, False, True), (3, 1000, True, True),
                                            (1, 300, True, True)])
 def test_hydro_dissipation_variants_match_reference(dim, n, rec, cond):
@@ -179,15 +193,8 @@ def test_hydro_dissipation_variants_match_reference(dim, n, rec, cond):
     correct=True gradv.  The variants the runs use (1-D and 3-D with both terms) and each term
     alone in 3-D (each variant costs a numba compilation in CI; 2-D is not exercised)."""
     from sph.reconstruction import velocity_gradient
-    x, v, m, rho, cs, h, _, _, _ = _scene(dim, n, seed=7 * dim + 2 * rec + cond)
+    x, v, m, rho, cs, h, u, P, sig = _hydro_state(dim, n, seed=7 * dim + 2 * rec + cond, u_seed=dim + 10)
     N = x.shape[0]
-    kind, par = eos.pack([eos.ideal_gas(5 / 3)])
-    u = 1.0 + np.random.default_rng(dim + 10).random(N)
-    P = np.empty_like(u)
-    eos.eos_all(rho, u, np.zeros(N, np.int32), kind, par, P, cs)
-    sig = np.zeros((N, 3, 3))
-    for a in range(3):
-        sig[:, a, a] = -P
     nl = NeighbourList(N, dim, skin=0.1)
     nl.build(x, h)
     G_ref = _reference(x, v, m, rho, cs, h, sig, None, 0.0, dim, 1.0, 2.0, True)["gradv"]
@@ -215,19 +222,6 @@ def test_dissipation_flags_are_hydro_only():
     with pytest.raises(ValueError, match="conductivity=1"):
         make_pair_loop(False, conductivity=1)
     assert pair_loop(False, dim=3, conductivity=True) is not pair_loop(False, dim=3)
-
-
-def _hydro_state(dim, n, seed):
-    x, v, m, rho, cs, h, _, _, _ = _scene(dim, n, seed=seed)
-    N = x.shape[0]
-    kind, par = eos.pack([eos.ideal_gas(5 / 3)])
-    u = 1.0 + np.random.default_rng(seed + 10).random(N)
-    P = np.empty_like(u)
-    eos.eos_all(rho, u, np.zeros(N, np.int32), kind, par, P, cs)
-    sig = np.zeros((N, 3, 3))
-    for a in range(3):
-        sig[:, a, a] = -P
-    return x, v, m, rho, cs, h, u, P, sig
 
 
 @pytest.mark.parametrize("dim,n,artificial_stress,correct", [(2, 900, True, True), (2, 900, False, False),

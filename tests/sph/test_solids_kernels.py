@@ -159,17 +159,24 @@ def test_lithostatic_pressure_profile():
         Lithostatic([0, 0, 0], -1.0, rho)
 
 
+def _assert_R_matches_eigh(sig, rho, eps=0.3):
+    """R of artificial_stress_tensor against numpy's eigh: -eps sum_{s_a > 0} s_a e_a e_a^T / rho^2
+    to 1e-12 of |sigma|/rho^2, particle by particle."""
+    n = rho.shape[0]
+    R = np.empty_like(sig); work = np.empty_like(sig); V = np.empty_like(sig); w = np.empty((n, 3))
+    artificial_stress_tensor(sig, rho, eps, R, work, V, w)
+    ws, Vs = np.linalg.eigh(sig)
+    ref = np.einsum("nij,nj,nkj->nik", Vs, -eps * np.maximum(ws, 0) / rho[:, None] ** 2, Vs)
+    scale = np.linalg.norm(sig, axis=(1, 2)) / rho ** 2
+    assert np.max(np.linalg.norm(R - ref, axis=(1, 2)) / scale) < 1e-12
+
+
 def test_artificial_stress_only_positive_principal_stresses():
     rng = np.random.default_rng(4)
     n = 300
     sig = _random_sym(rng, n)
     rho = rng.uniform(0.5, 3, n)
-    R = np.empty_like(sig); work = np.empty_like(sig); V = np.empty_like(sig); w = np.empty((n, 3))
-    artificial_stress_tensor(sig, rho, 0.3, R, work, V, w)
-    ws, Vs = np.linalg.eigh(sig)
-    ref = np.einsum("nij,nj,nkj->nik", Vs, -0.3 * np.maximum(ws, 0) / rho[:, None] ** 2, Vs)
-    scale = np.linalg.norm(sig, axis=(1, 2)) / rho ** 2
-    assert np.max(np.linalg.norm(R - ref, axis=(1, 2)) / scale) < 1e-12
+    _assert_R_matches_eigh(sig, rho)
     # purely compressive state: no artificial stress
     comp = -np.eye(3)[None] * 1e9
     R1 = np.empty_like(comp)
@@ -192,11 +199,6 @@ def test_artificial_stress_plane_states_closed_form():
     sig[200:400, :2, :2] -= shift[200:400]     # both negative; the rest mostly mixed
     sig[0, :2, :2] = 2.0 * np.eye(2)           # degenerate block (l1 = l2)
     rho = rng.uniform(0.5, 3, n)
-    R = np.empty_like(sig); work = np.empty_like(sig); V = np.empty_like(sig); w = np.empty((n, 3))
-    artificial_stress_tensor(sig, rho, 0.3, R, work, V, w)
-    ws, Vs = np.linalg.eigh(sig)
-    ref = np.einsum("nij,nj,nkj->nik", Vs, -0.3 * np.maximum(ws, 0) / rho[:, None] ** 2, Vs)
-    scale = np.linalg.norm(sig, axis=(1, 2)) / rho ** 2
-    assert np.max(np.linalg.norm(R - ref, axis=(1, 2)) / scale) < 1e-12
+    _assert_R_matches_eigh(sig, rho)
     lam = np.linalg.eigvalsh(sig[:, :2, :2])
     assert (lam[:, 0] > 0).sum() >= 150 and (lam[:, 1] < 0).sum() >= 150 and ((lam[:, 0] < 0) & (lam[:, 1] > 0)).sum() >= 100
