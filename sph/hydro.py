@@ -137,7 +137,7 @@ def _inverse2(m00, m01, m10, m11):
 
 def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: bool = False,
                    dim: int = 3, cache: bool = True, *, av_reconstruction: bool = False,
-                   conductivity: bool = False, symmetric: bool = False):
+                   conductivity: bool = False, symmetric: bool = False, parallel: bool = True):
     """Compile-time specialised pair loop (see the module docstring for the equations and the
     common signature).
 
@@ -148,14 +148,17 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
     av_reconstruction : limited linear velocity reconstruction in mu_ij (needs gradr; hydro only);
     conductivity : artificial conductivity with coefficient alpha_u (needs u; hydro only);
     symmetric : serial loop that computes each pair once (j > i) and adds its share to both
-        particles (needs the scratch ``mbuf`` (N,3,3) when correct_gradv; see the module docstring).
+        particles (needs the scratch ``mbuf`` (N,3,3) when correct_gradv; see the module docstring);
+        called with ``pbuf`` (per-thread rates, see the kernel) it splits the lists over threads;
+    parallel : numba parallel=True (the gather loop and the threaded symmetric one); False for the
+        serial symmetric loop (nothing to parallelise there).
     Returns a new numba dispatcher; use :func:`pair_loop` for the shared, cached variants.
     """
     if dim not in (1, 2, 3):
         raise ValueError(f"dim={dim!r} is not allowed; dim must be 1, 2 or 3")
     for name, val in (("solid", solid), ("artificial_stress", artificial_stress), ("correct_gradv", correct_gradv),
                       ("av_reconstruction", av_reconstruction), ("conductivity", conductivity),
-                      ("symmetric", symmetric)):
+                      ("symmetric", symmetric), ("parallel", parallel)):
         if not isinstance(val, (bool, np.bool_)):
             raise ValueError(f"{name}={val!r} is not allowed; it must be a bool")
     if not solid and (artificial_stress or correct_gradv):
@@ -170,6 +173,7 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
     AS = bool(artificial_stress)
     CORR = bool(correct_gradv)
     SYM = bool(symmetric)
+    PAR = bool(parallel)
     DIM = int(dim)
     Y = DIM >= 2          # y components exist
     Z = DIM == 3          # z components exist
@@ -206,340 +210,390 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
         gradv[i, 2, 1] = G21
         gradv[i, 2, 2] = G22
 
-    # the symmetric loop writes to j: serial (prange is range without parallel=True)
-    @njit(parallel=not SYM, cache=cache, fastmath=_FASTMATH)
+    @njit(cache=cache, inline="always", fastmath=_FASTMATH)
+    def _one(k, order, start, nb, x, v, m, rho, P, cs, h, sig, Rs, dp, alpha, beta,
+             drho, dv, du, gradv, maxmu, u, gradr, alpha_u, mbuf):
+        """The sums of list k (particle i = order[k]); symmetric: also the j > i ends of its pairs."""
+        i = order[k]
+        rhoi = rho[i]
+        mi = m[i]
+        Vi = mi / rhoi
+        hi = h[i]
+        ci = cs[i]
+        xi0 = x[i, 0]
+        vi0 = v[i, 0]
+        xi1 = 0.0
+        vi1 = 0.0
+        xi2 = 0.0
+        vi2 = 0.0
+        if Y:
+            xi1 = x[i, 1]
+            vi1 = v[i, 1]
+        if Z:
+            xi2 = x[i, 2]
+            vi2 = v[i, 2]
+        # sigma_i / rho_i^2 (symmetric: 6 components) and R_i
+        pri = 0.0
+        s00 = s11 = s22 = s01 = s02 = s12 = 0.0
+        r00 = r11 = r22 = r01 = r02 = r12 = 0.0
+        if SOLID:
+            rr = rhoi * rhoi
+            s00 = sig[i, 0, 0] / rr
+            if Y:
+                s11 = sig[i, 1, 1] / rr
+                s01 = sig[i, 0, 1] / rr
+            if Z:
+                s22 = sig[i, 2, 2] / rr
+                s02 = sig[i, 0, 2] / rr
+                s12 = sig[i, 1, 2] / rr
+            if AS:
+                r00 = Rs[i, 0, 0]
+                if Y:
+                    r11 = Rs[i, 1, 1]
+                    r01 = Rs[i, 0, 1]
+                if Z:
+                    r22 = Rs[i, 2, 2]
+                    r02 = Rs[i, 0, 2]
+                    r12 = Rs[i, 1, 2]
+        else:
+            pri = P[i] / (rhoi * rhoi)
+        # symmetric part of the reconstruction gradient of i (c01 = G01 + G10, ...)
+        c00 = c11 = c22 = c01 = c02 = c12 = 0.0
+        if REC:
+            c00 = gradr[i, 0, 0]
+            if Y:
+                c11 = gradr[i, 1, 1]
+                c01 = gradr[i, 0, 1] + gradr[i, 1, 0]
+            if Z:
+                c22 = gradr[i, 2, 2]
+                c02 = gradr[i, 0, 2] + gradr[i, 2, 0]
+                c12 = gradr[i, 1, 2] + gradr[i, 2, 1]
+        ui = 0.0
+        pi_ = 0.0
+        if COND:
+            ui = u[i]
+            pi_ = P[i]
+        a0 = a1 = a2 = 0.0          # dv
+        dr = 0.0                    # drho
+        de = 0.0                    # du (hydro)
+        av = 0.0                    # sum m_j Pi_ij v_ij.g (solid)
+        asw = 0.0                   # work of the artificial stress (solid)
+        mm = 0.0
+        # symmetrised T = sum_j m_j v_ij (x) g: t_ab = T_ab + T_ba off the diagonal
+        t00 = t11 = t22 = t01 = t02 = t12 = 0.0
+        # G = sum_j V_j (v_j - v_i) (x) g, M = sum_j V_j (x_j - x_i) (x) g
+        G00 = G01 = G02 = G10 = G11 = G12 = G20 = G21 = G22 = 0.0
+        M00 = M01 = M02 = M10 = M11 = M12 = M20 = M21 = M22 = 0.0
+        for jj in range(start[k], start[k + 1]):
+            j = nb[jj]
+            if SYM and j < i:       # the pair (j, i) is done in j's list (the lists are symmetric)
+                continue
+            d0 = xi0 - x[j, 0]
+            d1 = 0.0
+            d2 = 0.0
+            if Y:
+                d1 = xi1 - x[j, 1]
+            if Z:
+                d2 = xi2 - x[j, 2]
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            hij = 0.5 * (hi + h[j])
+            if r2 >= 4.0 * hij * hij or r2 == 0.0:
+                continue
+            # divisions (and mispredicted branches) are the costly operations of a pair
+            hinv = 1.0 / hij
+            r = math.sqrt(r2)
+            q = r * hinv
+            fac = SG * (hpow(hinv, DIM) * hinv) * dw_shape(q) / r
+            g0 = d0 * fac
+            g1 = d1 * fac
+            g2 = d2 * fac
+            w0 = vi0 - v[j, 0]
+            w1 = 0.0
+            w2 = 0.0
+            if Y:
+                w1 = vi1 - v[j, 1]
+            if Z:
+                w2 = vi2 - v[j, 2]
+            vg = w0 * g0 + w1 * g1 + w2 * g2
+            vr = w0 * d0 + w1 * d1 + w2 * d2
+            if REC:         # x_ij.G.x_ij of i and of j, van Leer limited midpoint extrapolation
+                qi = c00 * d0 * d0
+                qj = gradr[j, 0, 0] * d0 * d0
+                if Y:
+                    qi += c11 * d1 * d1 + c01 * d0 * d1
+                    qj += gradr[j, 1, 1] * d1 * d1 + (gradr[j, 0, 1] + gradr[j, 1, 0]) * d0 * d1
+                if Z:
+                    qi += c22 * d2 * d2 + c02 * d0 * d2 + c12 * d1 * d2
+                    qj += (gradr[j, 2, 2] * d2 * d2 + (gradr[j, 0, 2] + gradr[j, 2, 0]) * d0 * d2
+                           + (gradr[j, 1, 2] + gradr[j, 2, 1]) * d1 * d2)
+                if qi * qj > 0.0:
+                    sq = qi + qj
+                    vr -= 2.0 * qi * qj / sq
+            mj = m[j]
+            rhoj = rho[j]
+            rinvj = 1.0 / rhoj
+            # Monaghan viscosity, branch-free (mu = 0, hence Pi = 0, for receding pairs): the sign
+            # of v_ij.x_ij is unpredictable and a mispredicted branch costs more than 2 divisions
+            mu = hij * min(vr, 0.0) / (r2 + 0.01 * hij * hij)
+            pij = (-alpha * 0.5 * (ci + cs[j]) * mu + beta * mu * mu) / (0.5 * (rhoi + rhoj))
+            mm = max(mm, -mu)
+            dr += mj * vg
+            if SYM:
+                maxmu[j] = max(maxmu[j], -mu)
+                drho[j] += mi * vg
+            if SOLID:
+                rj2 = rinvj * rinvj
+                # sigma_j / rho_j^2
+                z00 = sig[j, 0, 0] * rj2
+                z11 = z22 = z01 = z02 = z12 = 0.0
+                if Y:
+                    z11 = sig[j, 1, 1] * rj2
+                    z01 = sig[j, 0, 1] * rj2
+                if Z:
+                    z22 = sig[j, 2, 2] * rj2
+                    z02 = sig[j, 0, 2] * rj2
+                    z12 = sig[j, 1, 2] * rj2
+                # (sigma_i/rho_i^2 + sigma_j/rho_j^2 - Pi I [+ f^n (R_i + R_j)]) . g
+                q00 = s00 + z00 - pij
+                q11 = q22 = q01 = q02 = q12 = 0.0
+                if Y:
+                    q11 = s11 + z11 - pij
+                    q01 = s01 + z01
+                if Z:
+                    q22 = s22 + z22 - pij
+                    q02 = s02 + z02
+                    q12 = s12 + z12
+                if AS:
+                    f = w_shape(q) / w_shape(dp * hinv)
+                    f2 = f * f
+                    fn = f2 * f2
+                    e00 = fn * (r00 + Rs[j, 0, 0])
+                    e11 = e22 = e01 = e02 = e12 = 0.0
+                    if Y:
+                        e11 = fn * (r11 + Rs[j, 1, 1])
+                        e01 = fn * (r01 + Rs[j, 0, 1])
+                    if Z:
+                        e22 = fn * (r22 + Rs[j, 2, 2])
+                        e02 = fn * (r02 + Rs[j, 0, 2])
+                        e12 = fn * (r12 + Rs[j, 1, 2])
+                    q00 += e00
+                    q11 += e11
+                    q22 += e22
+                    q01 += e01
+                    q02 += e02
+                    q12 += e12
+                    # 1/2 f^n (R_i + R_j) : (v_ij (x) g) m_j  (the same for j: v_ji (x) g_ji = v_ij (x) g)
+                    ew = (e00 * w0 * g0 + e11 * w1 * g1 + e22 * w2 * g2 + e01 * (w0 * g1 + w1 * g0)
+                          + e02 * (w0 * g2 + w2 * g0) + e12 * (w1 * g2 + w2 * g1))
+                    asw += 0.5 * mj * ew
+                    if SYM:
+                        du[j] -= 0.5 * mi * ew
+                qg0 = q00 * g0 + q01 * g1 + q02 * g2
+                a0 += mj * qg0
+                if SYM:         # grad_j W_ji = -g
+                    dv[j, 0] -= mi * qg0
+                if Y:
+                    qg1 = q01 * g0 + q11 * g1 + q12 * g2
+                    a1 += mj * qg1
+                    if SYM:
+                        dv[j, 1] -= mi * qg1
+                if Z:
+                    qg2 = q02 * g0 + q12 * g1 + q22 * g2
+                    a2 += mj * qg2
+                    if SYM:
+                        dv[j, 2] -= mi * qg2
+                av += mj * pij * vg
+                if SYM:         # -sigma_j/rho_j^2 : (v_ij (x) g) + Pi v_ij.g / 2, times m_i
+                    wz = z00 * w0 * g0
+                    if Y:
+                        wz += z11 * w1 * g1 + z01 * (w0 * g1 + w1 * g0)
+                    if Z:
+                        wz += z22 * w2 * g2 + z02 * (w0 * g2 + w2 * g0) + z12 * (w1 * g2 + w2 * g1)
+                    du[j] += mi * (0.5 * pij * vg - wz)
+                    # G_j -= V_i v_ij (x) g and M_j -= V_i x_ij (x) g (both ends of the pair flip a sign)
+                    gradv[j, 0, 0] -= Vi * w0 * g0
+                    if CORR:
+                        mbuf[j, 0, 0] -= Vi * d0 * g0
+                    if Y:
+                        gradv[j, 0, 1] -= Vi * w0 * g1
+                        gradv[j, 1, 0] -= Vi * w1 * g0
+                        gradv[j, 1, 1] -= Vi * w1 * g1
+                        if CORR:
+                            mbuf[j, 0, 1] -= Vi * d0 * g1
+                            mbuf[j, 1, 0] -= Vi * d1 * g0
+                            mbuf[j, 1, 1] -= Vi * d1 * g1
+                    if Z:
+                        gradv[j, 0, 2] -= Vi * w0 * g2
+                        gradv[j, 1, 2] -= Vi * w1 * g2
+                        gradv[j, 2, 0] -= Vi * w2 * g0
+                        gradv[j, 2, 1] -= Vi * w2 * g1
+                        gradv[j, 2, 2] -= Vi * w2 * g2
+                        if CORR:
+                            mbuf[j, 0, 2] -= Vi * d0 * g2
+                            mbuf[j, 1, 2] -= Vi * d1 * g2
+                            mbuf[j, 2, 0] -= Vi * d2 * g0
+                            mbuf[j, 2, 1] -= Vi * d2 * g1
+                            mbuf[j, 2, 2] -= Vi * d2 * g2
+                Vj = mj * rinvj
+                t00 += mj * w0 * g0
+                G00 -= Vj * w0 * g0
+                if CORR:
+                    M00 -= Vj * d0 * g0
+                if Y:
+                    t11 += mj * w1 * g1
+                    t01 += mj * (w0 * g1 + w1 * g0)
+                    G01 -= Vj * w0 * g1
+                    G10 -= Vj * w1 * g0
+                    G11 -= Vj * w1 * g1
+                    if CORR:
+                        M01 -= Vj * d0 * g1
+                        M10 -= Vj * d1 * g0
+                        M11 -= Vj * d1 * g1
+                if Z:
+                    t22 += mj * w2 * g2
+                    t02 += mj * (w0 * g2 + w2 * g0)
+                    t12 += mj * (w1 * g2 + w2 * g1)
+                    G02 -= Vj * w0 * g2
+                    G12 -= Vj * w1 * g2
+                    G20 -= Vj * w2 * g0
+                    G21 -= Vj * w2 * g1
+                    G22 -= Vj * w2 * g2
+                    if CORR:
+                        M02 -= Vj * d0 * g2
+                        M12 -= Vj * d1 * g2
+                        M20 -= Vj * d2 * g0
+                        M21 -= Vj * d2 * g1
+                        M22 -= Vj * d2 * g2
+            else:
+                prj = P[j] * (rinvj * rinvj)
+                fpp = pri + prj + pij
+                fp = mj * fpp
+                a0 -= fp * g0
+                a1 -= fp * g1
+                a2 -= fp * g2
+                de += mj * (pri + 0.5 * pij) * vg
+                if SYM:
+                    fq = mi * fpp
+                    dv[j, 0] += fq * g0
+                    if Y:
+                        dv[j, 1] += fq * g1
+                    if Z:
+                        dv[j, 2] += fq * g2
+                    du[j] += mi * (prj + 0.5 * pij) * vg
+                if COND:    # Price (2008): x_hat.grad_i W = fac r = dW/dr <= 0
+                    rb = 0.5 * (rhoi + rhoj)
+                    cnd = alpha_u / rb * math.sqrt(abs(pi_ - P[j]) / rb) * (ui - u[j]) * (fac * r)
+                    de += mj * cnd
+                    if SYM:     # antisymmetric: (u_j - u_i), same dW/dr
+                        du[j] -= mi * cnd
+        if SYM:     # add to what the pairs (j < i, i) already gave i
+            drho[i] += dr
+            dv[i, 0] += a0
+            if Y:
+                dv[i, 1] += a1
+            if Z:
+                dv[i, 2] += a2
+            maxmu[i] = max(maxmu[i], mm)
+        else:
+            drho[i] = dr
+            dv[i, 0] = a0
+            dv[i, 1] = a1 if Y else 0.0
+            dv[i, 2] = a2 if Z else 0.0
+            maxmu[i] = mm
+        if SOLID:
+            work = s00 * t00 + s11 * t11 + s22 * t22 + s01 * t01 + s02 * t02 + s12 * t12
+            if SYM:
+                du[i] += -work - asw + 0.5 * av
+                gradv[i, 0, 0] += G00
+                if CORR:
+                    mbuf[i, 0, 0] += M00
+                if Y:
+                    gradv[i, 0, 1] += G01
+                    gradv[i, 1, 0] += G10
+                    gradv[i, 1, 1] += G11
+                    if CORR:
+                        mbuf[i, 0, 1] += M01
+                        mbuf[i, 1, 0] += M10
+                        mbuf[i, 1, 1] += M11
+                if Z:
+                    gradv[i, 0, 2] += G02
+                    gradv[i, 1, 2] += G12
+                    gradv[i, 2, 0] += G20
+                    gradv[i, 2, 1] += G21
+                    gradv[i, 2, 2] += G22
+                    if CORR:
+                        mbuf[i, 0, 2] += M02
+                        mbuf[i, 1, 2] += M12
+                        mbuf[i, 2, 0] += M20
+                        mbuf[i, 2, 1] += M21
+                        mbuf[i, 2, 2] += M22
+            else:
+                du[i] = -work - asw + 0.5 * av
+                _store_gradv(gradv, i, G00, G01, G02, G10, G11, G12, G20, G21, G22,
+                             M00, M01, M02, M10, M11, M12, M20, M21, M22)
+        else:
+            if SYM:
+                du[i] += de
+            else:
+                du[i] = de
+
+    # gather: parallel over i, no write to j.  symmetric: each pair once, both ends written -
+    # serially (pbuf None) or with one private set of rates per thread (pbuf), summed after.
+    @njit(parallel=PAR, cache=cache, fastmath=_FASTMATH)
     def kernel(order, start, nb, x, v, m, rho, P, cs, h, sig, Rs, dp, alpha, beta,
-               drho, dv, du, gradv, maxmu, u=None, gradr=None, alpha_u=0.0, mbuf=None):
+               drho, dv, du, gradv, maxmu, u=None, gradr=None, alpha_u=0.0, mbuf=None, pbuf=None):
         n = order.shape[0]
-        if SYM:     # the rates are sums over both ends of every pair: start from zero
+        if not SYM:
+            for k in prange(n):
+                _one(k, order, start, nb, x, v, m, rho, P, cs, h, sig, Rs, dp, alpha, beta,
+                     drho, dv, du, gradv, maxmu, u, gradr, alpha_u, mbuf)
+            return
+        if pbuf is None:    # serial
             zero_rates(order, drho, dv, du, maxmu, gradv if SOLID else gradv[:0])
             if CORR:
                 zero_rates(order, drho[:0], dv[:0], du[:0], maxmu[:0], mbuf)
-        for k in prange(n):
-            i = order[k]
-            rhoi = rho[i]
-            mi = m[i]
-            Vi = mi / rhoi
-            hi = h[i]
-            ci = cs[i]
-            xi0 = x[i, 0]
-            vi0 = v[i, 0]
-            xi1 = 0.0
-            vi1 = 0.0
-            xi2 = 0.0
-            vi2 = 0.0
-            if Y:
-                xi1 = x[i, 1]
-                vi1 = v[i, 1]
-            if Z:
-                xi2 = x[i, 2]
-                vi2 = v[i, 2]
-            # sigma_i / rho_i^2 (symmetric: 6 components) and R_i
-            pri = 0.0
-            s00 = s11 = s22 = s01 = s02 = s12 = 0.0
-            r00 = r11 = r22 = r01 = r02 = r12 = 0.0
-            if SOLID:
-                rr = rhoi * rhoi
-                s00 = sig[i, 0, 0] / rr
-                if Y:
-                    s11 = sig[i, 1, 1] / rr
-                    s01 = sig[i, 0, 1] / rr
-                if Z:
-                    s22 = sig[i, 2, 2] / rr
-                    s02 = sig[i, 0, 2] / rr
-                    s12 = sig[i, 1, 2] / rr
-                if AS:
-                    r00 = Rs[i, 0, 0]
-                    if Y:
-                        r11 = Rs[i, 1, 1]
-                        r01 = Rs[i, 0, 1]
-                    if Z:
-                        r22 = Rs[i, 2, 2]
-                        r02 = Rs[i, 0, 2]
-                        r12 = Rs[i, 1, 2]
-            else:
-                pri = P[i] / (rhoi * rhoi)
-            # symmetric part of the reconstruction gradient of i (c01 = G01 + G10, ...)
-            c00 = c11 = c22 = c01 = c02 = c12 = 0.0
-            if REC:
-                c00 = gradr[i, 0, 0]
-                if Y:
-                    c11 = gradr[i, 1, 1]
-                    c01 = gradr[i, 0, 1] + gradr[i, 1, 0]
-                if Z:
-                    c22 = gradr[i, 2, 2]
-                    c02 = gradr[i, 0, 2] + gradr[i, 2, 0]
-                    c12 = gradr[i, 1, 2] + gradr[i, 2, 1]
-            ui = 0.0
-            pi_ = 0.0
-            if COND:
-                ui = u[i]
-                pi_ = P[i]
-            a0 = a1 = a2 = 0.0          # dv
-            dr = 0.0                    # drho
-            de = 0.0                    # du (hydro)
-            av = 0.0                    # sum m_j Pi_ij v_ij.g (solid)
-            asw = 0.0                   # work of the artificial stress (solid)
-            mm = 0.0
-            # symmetrised T = sum_j m_j v_ij (x) g: t_ab = T_ab + T_ba off the diagonal
-            t00 = t11 = t22 = t01 = t02 = t12 = 0.0
-            # G = sum_j V_j (v_j - v_i) (x) g, M = sum_j V_j (x_j - x_i) (x) g
-            G00 = G01 = G02 = G10 = G11 = G12 = G20 = G21 = G22 = 0.0
-            M00 = M01 = M02 = M10 = M11 = M12 = M20 = M21 = M22 = 0.0
-            for jj in range(start[k], start[k + 1]):
-                j = nb[jj]
-                if SYM and j < i:       # the pair (j, i) is done in j's list (the lists are symmetric)
-                    continue
-                d0 = xi0 - x[j, 0]
-                d1 = 0.0
-                d2 = 0.0
-                if Y:
-                    d1 = xi1 - x[j, 1]
-                if Z:
-                    d2 = xi2 - x[j, 2]
-                r2 = d0 * d0 + d1 * d1 + d2 * d2
-                hij = 0.5 * (hi + h[j])
-                if r2 >= 4.0 * hij * hij or r2 == 0.0:
-                    continue
-                # divisions (and mispredicted branches) are the costly operations of a pair
-                hinv = 1.0 / hij
-                r = math.sqrt(r2)
-                q = r * hinv
-                fac = SG * (hpow(hinv, DIM) * hinv) * dw_shape(q) / r
-                g0 = d0 * fac
-                g1 = d1 * fac
-                g2 = d2 * fac
-                w0 = vi0 - v[j, 0]
-                w1 = 0.0
-                w2 = 0.0
-                if Y:
-                    w1 = vi1 - v[j, 1]
-                if Z:
-                    w2 = vi2 - v[j, 2]
-                vg = w0 * g0 + w1 * g1 + w2 * g2
-                vr = w0 * d0 + w1 * d1 + w2 * d2
-                if REC:         # x_ij.G.x_ij of i and of j, van Leer limited midpoint extrapolation
-                    qi = c00 * d0 * d0
-                    qj = gradr[j, 0, 0] * d0 * d0
-                    if Y:
-                        qi += c11 * d1 * d1 + c01 * d0 * d1
-                        qj += gradr[j, 1, 1] * d1 * d1 + (gradr[j, 0, 1] + gradr[j, 1, 0]) * d0 * d1
-                    if Z:
-                        qi += c22 * d2 * d2 + c02 * d0 * d2 + c12 * d1 * d2
-                        qj += (gradr[j, 2, 2] * d2 * d2 + (gradr[j, 0, 2] + gradr[j, 2, 0]) * d0 * d2
-                               + (gradr[j, 1, 2] + gradr[j, 2, 1]) * d1 * d2)
-                    if qi * qj > 0.0:
-                        sq = qi + qj
-                        vr -= 2.0 * qi * qj / sq
-                mj = m[j]
-                rhoj = rho[j]
-                rinvj = 1.0 / rhoj
-                # Monaghan viscosity, branch-free (mu = 0, hence Pi = 0, for receding pairs): the sign
-                # of v_ij.x_ij is unpredictable and a mispredicted branch costs more than 2 divisions
-                mu = hij * min(vr, 0.0) / (r2 + 0.01 * hij * hij)
-                pij = (-alpha * 0.5 * (ci + cs[j]) * mu + beta * mu * mu) / (0.5 * (rhoi + rhoj))
-                mm = max(mm, -mu)
-                dr += mj * vg
-                if SYM:
-                    maxmu[j] = max(maxmu[j], -mu)
-                    drho[j] += mi * vg
-                if SOLID:
-                    rj2 = rinvj * rinvj
-                    # sigma_j / rho_j^2
-                    z00 = sig[j, 0, 0] * rj2
-                    z11 = z22 = z01 = z02 = z12 = 0.0
-                    if Y:
-                        z11 = sig[j, 1, 1] * rj2
-                        z01 = sig[j, 0, 1] * rj2
-                    if Z:
-                        z22 = sig[j, 2, 2] * rj2
-                        z02 = sig[j, 0, 2] * rj2
-                        z12 = sig[j, 1, 2] * rj2
-                    # (sigma_i/rho_i^2 + sigma_j/rho_j^2 - Pi I [+ f^n (R_i + R_j)]) . g
-                    q00 = s00 + z00 - pij
-                    q11 = q22 = q01 = q02 = q12 = 0.0
-                    if Y:
-                        q11 = s11 + z11 - pij
-                        q01 = s01 + z01
-                    if Z:
-                        q22 = s22 + z22 - pij
-                        q02 = s02 + z02
-                        q12 = s12 + z12
-                    if AS:
-                        f = w_shape(q) / w_shape(dp * hinv)
-                        f2 = f * f
-                        fn = f2 * f2
-                        e00 = fn * (r00 + Rs[j, 0, 0])
-                        e11 = e22 = e01 = e02 = e12 = 0.0
-                        if Y:
-                            e11 = fn * (r11 + Rs[j, 1, 1])
-                            e01 = fn * (r01 + Rs[j, 0, 1])
-                        if Z:
-                            e22 = fn * (r22 + Rs[j, 2, 2])
-                            e02 = fn * (r02 + Rs[j, 0, 2])
-                            e12 = fn * (r12 + Rs[j, 1, 2])
-                        q00 += e00
-                        q11 += e11
-                        q22 += e22
-                        q01 += e01
-                        q02 += e02
-                        q12 += e12
-                        # 1/2 f^n (R_i + R_j) : (v_ij (x) g) m_j  (the same for j: v_ji (x) g_ji = v_ij (x) g)
-                        ew = (e00 * w0 * g0 + e11 * w1 * g1 + e22 * w2 * g2 + e01 * (w0 * g1 + w1 * g0)
-                              + e02 * (w0 * g2 + w2 * g0) + e12 * (w1 * g2 + w2 * g1))
-                        asw += 0.5 * mj * ew
-                        if SYM:
-                            du[j] -= 0.5 * mi * ew
-                    qg0 = q00 * g0 + q01 * g1 + q02 * g2
-                    a0 += mj * qg0
-                    if SYM:         # grad_j W_ji = -g
-                        dv[j, 0] -= mi * qg0
-                    if Y:
-                        qg1 = q01 * g0 + q11 * g1 + q12 * g2
-                        a1 += mj * qg1
-                        if SYM:
-                            dv[j, 1] -= mi * qg1
-                    if Z:
-                        qg2 = q02 * g0 + q12 * g1 + q22 * g2
-                        a2 += mj * qg2
-                        if SYM:
-                            dv[j, 2] -= mi * qg2
-                    av += mj * pij * vg
-                    if SYM:         # -sigma_j/rho_j^2 : (v_ij (x) g) + Pi v_ij.g / 2, times m_i
-                        wz = z00 * w0 * g0
-                        if Y:
-                            wz += z11 * w1 * g1 + z01 * (w0 * g1 + w1 * g0)
-                        if Z:
-                            wz += z22 * w2 * g2 + z02 * (w0 * g2 + w2 * g0) + z12 * (w1 * g2 + w2 * g1)
-                        du[j] += mi * (0.5 * pij * vg - wz)
-                        # G_j -= V_i v_ij (x) g and M_j -= V_i x_ij (x) g (both ends of the pair flip a sign)
-                        gradv[j, 0, 0] -= Vi * w0 * g0
-                        if CORR:
-                            mbuf[j, 0, 0] -= Vi * d0 * g0
-                        if Y:
-                            gradv[j, 0, 1] -= Vi * w0 * g1
-                            gradv[j, 1, 0] -= Vi * w1 * g0
-                            gradv[j, 1, 1] -= Vi * w1 * g1
-                            if CORR:
-                                mbuf[j, 0, 1] -= Vi * d0 * g1
-                                mbuf[j, 1, 0] -= Vi * d1 * g0
-                                mbuf[j, 1, 1] -= Vi * d1 * g1
-                        if Z:
-                            gradv[j, 0, 2] -= Vi * w0 * g2
-                            gradv[j, 1, 2] -= Vi * w1 * g2
-                            gradv[j, 2, 0] -= Vi * w2 * g0
-                            gradv[j, 2, 1] -= Vi * w2 * g1
-                            gradv[j, 2, 2] -= Vi * w2 * g2
-                            if CORR:
-                                mbuf[j, 0, 2] -= Vi * d0 * g2
-                                mbuf[j, 1, 2] -= Vi * d1 * g2
-                                mbuf[j, 2, 0] -= Vi * d2 * g0
-                                mbuf[j, 2, 1] -= Vi * d2 * g1
-                                mbuf[j, 2, 2] -= Vi * d2 * g2
-                    Vj = mj * rinvj
-                    t00 += mj * w0 * g0
-                    G00 -= Vj * w0 * g0
-                    if CORR:
-                        M00 -= Vj * d0 * g0
-                    if Y:
-                        t11 += mj * w1 * g1
-                        t01 += mj * (w0 * g1 + w1 * g0)
-                        G01 -= Vj * w0 * g1
-                        G10 -= Vj * w1 * g0
-                        G11 -= Vj * w1 * g1
-                        if CORR:
-                            M01 -= Vj * d0 * g1
-                            M10 -= Vj * d1 * g0
-                            M11 -= Vj * d1 * g1
-                    if Z:
-                        t22 += mj * w2 * g2
-                        t02 += mj * (w0 * g2 + w2 * g0)
-                        t12 += mj * (w1 * g2 + w2 * g1)
-                        G02 -= Vj * w0 * g2
-                        G12 -= Vj * w1 * g2
-                        G20 -= Vj * w2 * g0
-                        G21 -= Vj * w2 * g1
-                        G22 -= Vj * w2 * g2
-                        if CORR:
-                            M02 -= Vj * d0 * g2
-                            M12 -= Vj * d1 * g2
-                            M20 -= Vj * d2 * g0
-                            M21 -= Vj * d2 * g1
-                            M22 -= Vj * d2 * g2
-                else:
-                    prj = P[j] * (rinvj * rinvj)
-                    fpp = pri + prj + pij
-                    fp = mj * fpp
-                    a0 -= fp * g0
-                    a1 -= fp * g1
-                    a2 -= fp * g2
-                    de += mj * (pri + 0.5 * pij) * vg
-                    if SYM:
-                        fq = mi * fpp
-                        dv[j, 0] += fq * g0
-                        if Y:
-                            dv[j, 1] += fq * g1
-                        if Z:
-                            dv[j, 2] += fq * g2
-                        du[j] += mi * (prj + 0.5 * pij) * vg
-                    if COND:    # Price (2008): x_hat.grad_i W = fac r = dW/dr <= 0
-                        rb = 0.5 * (rhoi + rhoj)
-                        cnd = alpha_u / rb * math.sqrt(abs(pi_ - P[j]) / rb) * (ui - u[j]) * (fac * r)
-                        de += mj * cnd
-                        if SYM:     # antisymmetric: (u_j - u_i), same dW/dr
-                            du[j] -= mi * cnd
-            if SYM:     # add to what the pairs (j < i, i) already gave i
-                drho[i] += dr
-                dv[i, 0] += a0
-                if Y:
-                    dv[i, 1] += a1
-                if Z:
-                    dv[i, 2] += a2
-                maxmu[i] = max(maxmu[i], mm)
-            else:
-                drho[i] = dr
-                dv[i, 0] = a0
-                dv[i, 1] = a1 if Y else 0.0
-                dv[i, 2] = a2 if Z else 0.0
-                maxmu[i] = mm
-            if SOLID:
-                work = s00 * t00 + s11 * t11 + s22 * t22 + s01 * t01 + s02 * t02 + s12 * t12
-                if SYM:
-                    du[i] += -work - asw + 0.5 * av
-                    gradv[i, 0, 0] += G00
-                    if CORR:
-                        mbuf[i, 0, 0] += M00
-                    if Y:
-                        gradv[i, 0, 1] += G01
-                        gradv[i, 1, 0] += G10
-                        gradv[i, 1, 1] += G11
-                        if CORR:
-                            mbuf[i, 0, 1] += M01
-                            mbuf[i, 1, 0] += M10
-                            mbuf[i, 1, 1] += M11
-                    if Z:
-                        gradv[i, 0, 2] += G02
-                        gradv[i, 1, 2] += G12
-                        gradv[i, 2, 0] += G20
-                        gradv[i, 2, 1] += G21
-                        gradv[i, 2, 2] += G22
-                        if CORR:
-                            mbuf[i, 0, 2] += M02
-                            mbuf[i, 1, 2] += M12
-                            mbuf[i, 2, 0] += M20
-                            mbuf[i, 2, 1] += M21
-                            mbuf[i, 2, 2] += M22
-                else:
-                    du[i] = -work - asw + 0.5 * av
-                    _store_gradv(gradv, i, G00, G01, G02, G10, G11, G12, G20, G21, G22,
-                                 M00, M01, M02, M10, M11, M12, M20, M21, M22)
-            else:
-                if SYM:
-                    du[i] += de
-                else:
-                    du[i] = de
-        if SYM and SOLID and CORR:      # gradv = G . L once every pair has been summed
             for k in range(n):
+                _one(k, order, start, nb, x, v, m, rho, P, cs, h, sig, Rs, dp, alpha, beta,
+                     drho, dv, du, gradv, maxmu, u, gradr, alpha_u, mbuf)
+        else:               # pbuf = (drho, du, maxmu, dv, gradv, mbuf), each with a leading thread axis
+            nt = pbuf[0].shape[0]
+            for t in prange(nt):
+                d_, e_, mm_, a_, g_, mb_ = pbuf[0][t], pbuf[1][t], pbuf[2][t], pbuf[3][t], pbuf[4][t], pbuf[5][t]
+                zero_rates(order, d_, a_, e_, mm_, g_ if SOLID else g_[:0])
+                if CORR:
+                    zero_rates(order, d_[:0], a_[:0], e_[:0], mm_[:0], mb_)
+                for k in range(t, n, nt):       # interleaved: every thread gets lists of all sizes
+                    _one(k, order, start, nb, x, v, m, rho, P, cs, h, sig, Rs, dp, alpha, beta,
+                         d_, a_, e_, g_, mm_, u, gradr, alpha_u, mb_)
+            for k in prange(n):
+                i = order[k]
+                sd = se = smm = 0.0
+                for t in range(nt):
+                    sd += pbuf[0][t, i]
+                    se += pbuf[1][t, i]
+                    smm = max(smm, pbuf[2][t, i])
+                drho[i] = sd
+                du[i] = se
+                maxmu[i] = smm
+                for a in range(3):
+                    sa = 0.0
+                    for t in range(nt):
+                        sa += pbuf[3][t, i, a]
+                    dv[i, a] = sa
+                if SOLID:
+                    for a in range(3):
+                        for b in range(3):
+                            sg = 0.0
+                            sm = 0.0
+                            for t in range(nt):
+                                sg += pbuf[4][t, i, a, b]
+                                if CORR:
+                                    sm += pbuf[5][t, i, a, b]
+                            gradv[i, a, b] = sg
+                            if CORR:
+                                mbuf[i, a, b] = sm
+        if SOLID and CORR:      # gradv = G . L once every pair has been summed
+            for k in prange(n):
                 i = order[k]
                 _store_gradv(gradv, i, gradv[i, 0, 0], gradv[i, 0, 1], gradv[i, 0, 2], gradv[i, 1, 0],
                              gradv[i, 1, 1], gradv[i, 1, 2], gradv[i, 2, 0], gradv[i, 2, 1], gradv[i, 2, 2],
@@ -551,27 +605,32 @@ def make_pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: 
 
 _VARIANTS = {}
 for _dim in (1, 2, 3):
-    for _sym in (False, True):
+    for _sym, _par in ((False, True), (True, False), (True, True)):
         for _rec in (False, True):
             for _cond in (False, True):
-                _VARIANTS[(False, False, False, _dim, _rec, _cond, _sym)] = make_pair_loop(
-                    False, dim=_dim, av_reconstruction=_rec, conductivity=_cond, symmetric=_sym)
+                _VARIANTS[(False, False, False, _dim, _rec, _cond, _sym, _par)] = make_pair_loop(
+                    False, dim=_dim, av_reconstruction=_rec, conductivity=_cond, symmetric=_sym, parallel=_par)
         for _as in (False, True):
             for _corr in (False, True):
-                _VARIANTS[(True, _as, _corr, _dim, False, False, _sym)] = make_pair_loop(
-                    True, _as, _corr, _dim, symmetric=_sym)
-del _dim, _as, _corr, _rec, _cond, _sym
+                _VARIANTS[(True, _as, _corr, _dim, False, False, _sym, _par)] = make_pair_loop(
+                    True, _as, _corr, _dim, symmetric=_sym, parallel=_par)
+del _dim, _as, _corr, _rec, _cond, _sym, _par
 
 
 def pair_loop(solid: bool, artificial_stress: bool = False, correct_gradv: bool = False, dim: int = 3, *,
-              av_reconstruction: bool = False, conductivity: bool = False, symmetric: bool = False):
-    """The shared kernel of a variant (built at import by :func:`make_pair_loop`, compiled on first use)."""
+              av_reconstruction: bool = False, conductivity: bool = False, symmetric: bool = False,
+              parallel: bool | None = None):
+    """The shared kernel of a variant (built at import by :func:`make_pair_loop`, compiled on first use).
+
+    parallel None: True for the gather loop, False for the symmetric one (its serial form)."""
+    if parallel is None:
+        parallel = not symmetric
     key = (bool(solid), bool(artificial_stress), bool(correct_gradv), dim, bool(av_reconstruction),
-           bool(conductivity), bool(symmetric))
+           bool(conductivity), bool(symmetric), bool(parallel))
     kern = _VARIANTS.get(key)
     if kern is None:
         make_pair_loop(solid, artificial_stress, correct_gradv, dim, av_reconstruction=av_reconstruction,
-                       conductivity=conductivity, symmetric=symmetric)    # raises the ValueError
+                       conductivity=conductivity, symmetric=symmetric, parallel=parallel)  # raises
         raise ValueError(f"no pair-loop variant {key}")
     return kern
 

@@ -236,6 +236,9 @@ def _leapfrog_drift(ys, halves, rates, dt):
         x[k] = x[k] + dt * vh[k]
 
 
+#: the threaded symmetric pair loop is the default up to this many particles (memory of its per-thread rates)
+SYMMETRIC_THREADED_MAX = 100_000
+
 #: particles below this multiple of the density floor do not limit the time step
 DENSITY_FLOOR_EXEMPT = 10.0
 
@@ -473,8 +476,12 @@ class Integrator:
         particles (parallel regions cost more than they save there, badly so on a loaded machine),
         else the caller's current numba.get_num_threads().
     symmetric : pair loop that computes each pair once and adds its share to both particles
-        (serial; :mod:`sph.hydro`), or False for the gather loop (each pair twice, parallel).
-        None (default): symmetric when ``threads`` is 1.  The two agree to round-off (~1e-15).
+        (:mod:`sph.hydro`; serial on one thread, else one private set of rates per thread, summed
+        after), or False for the gather loop (each pair twice, parallel, no writes to j).
+        None (default): symmetric on one thread, and with threads up to ``SYMMETRIC_THREADED_MAX``
+        (1e5) particles (its per-thread rates take 192 bytes per particle and thread; measured
+        1.10-1.11x over the gather loop on 2 threads at 1386 and 5110 particles).  They agree to
+        round-off (~1e-15).
     """
 
     def __init__(self, p, materials, modules=(), *, solid=None, artificial_stress=False, dp=None,
@@ -538,13 +545,21 @@ class Integrator:
         if symmetric is not None and not isinstance(symmetric, (bool, np.bool_)):
             raise ValueError(f"symmetric={symmetric!r} is not allowed; use None (auto), True or False")
         # serial runs compute each pair once (sph.hydro, symmetric=True); threads gather
-        self.symmetric = (self.threads == 1) if symmetric is None else bool(symmetric)
+        self.symmetric = ((self.threads == 1 or p.n <= SYMMETRIC_THREADED_MAX) if symmetric is None
+                          else bool(symmetric))
+        # scratch of the symmetric loop: the correction matrix sums M (N,3,3)
+        self._mbuf = np.zeros((p.n if (self.symmetric and self.solid and self.correction) else 0, 3, 3))
+        # with threads, the symmetric loop keeps one private set of rates per thread (summed after)
+        self._pbuf = None
+        if self.symmetric and self.threads != 1:
+            nt = self.threads or numba.get_num_threads()
+            ns = p.n if self.solid else 0
+            self._pbuf = (np.zeros((nt, p.n)), np.zeros((nt, p.n)), np.zeros((nt, p.n)), np.zeros((nt, p.n, 3)),
+                          np.zeros((nt, ns, 3, 3)), np.zeros((nt, p.n if self._mbuf.shape[0] else 0, 3, 3)))
         # the compiled pair loop of this run (flags and dim are compile-time constants of the kernel)
         self._pair = pair_loop(self.solid, self.artificial_stress, self.correction and self.solid, p.dim,
                                av_reconstruction=self.av_reconstruction, conductivity=self.alpha_u > 0,
-                               symmetric=self.symmetric)
-        # scratch of the symmetric loop: the correction matrix sums M (N,3,3)
-        self._mbuf = np.zeros((p.n if (self.symmetric and self.solid and self.correction) else 0, 3, 3))
+                               symmetric=self.symmetric, parallel=self._pbuf is not None or not self.symmetric)
         for name, val, lo in (("alpha", alpha, 0.0), ("beta", beta, 0.0)):
             if not (math.isfinite(val) and val >= lo):
                 raise ValueError(f"{name}={val!r} is not allowed; it must be a finite number >= {lo}")
@@ -675,10 +690,11 @@ class Integrator:
                 velocity_gradient(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.h, p.dim, self._gradr)
             self._pair(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.sigma_eff, p.R, self.dp,
                        self.alpha, self.beta, p.drho, p.dv, p.du, p.gradv, self.maxmu, p.u, self._gradr,
-                       self.alpha_u, self._mbuf)
+                       self.alpha_u, self._mbuf, self._pbuf)
         else:
             self._pair(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.sigma_eff, p.R, self.dp,
-                       self.alpha, self.beta, p.drho, p.dv, p.du, p.gradv, self.maxmu, mbuf=self._mbuf)
+                       self.alpha, self.beta, p.drho, p.dv, p.du, p.gradv, self.maxmu, mbuf=self._mbuf,
+                       pbuf=self._pbuf)
         if self.h_mode == "evolve":
             _dh_evolve(p.h, p.rho, p.drho, p.dim, p.dh)
         else:

@@ -224,20 +224,30 @@ def test_dissipation_flags_are_hydro_only():
     assert pair_loop(False, dim=3, conductivity=True) is not pair_loop(False, dim=3)
 
 
-@pytest.mark.parametrize("dim,n,artificial_stress,correct", [(2, 900, True, True), (2, 900, False, False),
-                                                             (3, 1000, False, False), (3, 1000, True, True),
-                                                             (1, 300, False, True)])
-def test_symmetric_solid_variants_match_reference(dim, n, artificial_stress, correct):
-    """The serial symmetric loop (each pair once, j > i, its share added to both ends) gives the
-    same sums as the reference; the outputs start as NaN, so a rate it fails to zero shows."""
+def _pbuf(nt, N, solid=True, correct=True):
+    """Per-thread rates of the threaded symmetric loop, NaN so that a rate it fails to zero shows."""
+    f = lambda *shape: np.full(shape, np.nan)
+    return (f(nt, N), f(nt, N), f(nt, N), f(nt, N, 3), f(nt, N if solid else 0, 3, 3),
+            f(nt, N if correct else 0, 3, 3))
+
+
+@pytest.mark.parametrize("dim,n,artificial_stress,correct,nt", [(2, 900, True, True, 0), (2, 900, False, False, 0),
+                                                                (3, 1000, False, False, 0), (3, 1000, True, True, 0),
+                                                                (1, 300, False, True, 0), (2, 900, True, True, 2),
+                                                                (3, 1000, False, False, 3)])
+def test_symmetric_solid_variants_match_reference(dim, n, artificial_stress, correct, nt):
+    """The symmetric loop (each pair once, j > i, its share added to both ends) gives the same sums
+    as the reference, serially (nt = 0) and with nt private sets of rates (the threaded form;
+    nt need not equal the thread count); the outputs start as NaN, so a rate it fails to zero shows."""
     x, v, m, rho, cs, h, sig, R, dp = _scene(dim, n, seed=5 + dim)
     N = x.shape[0]
     nl = NeighbourList(N, dim, skin=0.1)
     nl.build(x, h)
     o = _outputs(N)
-    kern = pair_loop(True, artificial_stress, correct, dim, symmetric=True)
+    kern = pair_loop(True, artificial_stress, correct, dim, symmetric=True, parallel=nt > 0)
     kern(nl.order, nl.start, nl.nb, x, v, m, rho, cs, cs, h, sig, R if artificial_stress else _E3, 1.1 * dp,
-         1.0, 2.0, o["drho"], o["dv"], o["du"], o["gradv"], o["maxmu"], mbuf=np.full((N, 3, 3), np.nan))
+         1.0, 2.0, o["drho"], o["dv"], o["du"], o["gradv"], o["maxmu"], mbuf=np.full((N, 3, 3), np.nan),
+         pbuf=_pbuf(nt, N, True, correct) if nt else None)
     ref = _reference(x, v, m, rho, cs, h, sig, R if artificial_stress else None, 1.1 * dp, dim, 1.0, 2.0, correct)
     _compare(o, ref, ("drho", "dv", "du", "gradv", "maxmu"))
     assert np.all(o["dv"][:, dim:] == 0.0)
@@ -246,9 +256,10 @@ def test_symmetric_solid_variants_match_reference(dim, n, artificial_stress, cor
     assert P_rate <= 1e-13 * np.abs(m[:, None] * o["dv"]).sum()
 
 
-@pytest.mark.parametrize("dim,n,rec,cond", [(1, 300, False, False), (2, 900, False, False), (3, 1000, False, False),
-                                           (3, 1000, True, True)])
-def test_symmetric_hydro_variants_match_reference(dim, n, rec, cond):
+@pytest.mark.parametrize("dim,n,rec,cond,nt", [(1, 300, False, False, 0), (2, 900, False, False, 0),
+                                              (3, 1000, False, False, 0), (3, 1000, True, True, 0),
+                                              (3, 1000, False, False, 2)])
+def test_symmetric_hydro_variants_match_reference(dim, n, rec, cond, nt):
     from sph.reconstruction import velocity_gradient
     x, v, m, rho, cs, h, u, P, sig = _hydro_state(dim, n, seed=3 * dim + rec)
     N = x.shape[0]
@@ -258,9 +269,10 @@ def test_symmetric_hydro_variants_match_reference(dim, n, rec, cond):
     if rec:
         velocity_gradient(nl.order, nl.start, nl.nb, x, v, m, rho, h, dim, gradr)
     o = _outputs(N)
-    kern = pair_loop(False, dim=dim, av_reconstruction=rec, conductivity=cond, symmetric=True)
+    kern = pair_loop(False, dim=dim, av_reconstruction=rec, conductivity=cond, symmetric=True, parallel=nt > 0)
     kern(nl.order, nl.start, nl.nb, x, v, m, rho, P, cs, h, _E3, _E3, 0.0, 1.0, 2.0,
-         o["drho"], o["dv"], o["du"], o["gradv"], o["maxmu"], u, gradr if rec else _E3, 0.7 if cond else 0.0)
+         o["drho"], o["dv"], o["du"], o["gradv"], o["maxmu"], u, gradr if rec else _E3, 0.7 if cond else 0.0,
+         None, _pbuf(nt, N, False, False) if nt else None)
     ref = _reference(x, v, m, rho, cs, h, sig, None, 0.0, dim, 1.0, 2.0, False,
                      gradr=gradr if rec else None, u=u, alpha_u=0.7 if cond else 0.0)
     _compare(o, ref, ("drho", "dv", "du", "maxmu"))
@@ -273,5 +285,7 @@ def test_symmetric_hydro_variants_match_reference(dim, n, rec, cond):
 
 def test_symmetric_flag_is_a_separate_variant():
     assert pair_loop(True, True, True, 2, symmetric=True) is not pair_loop(True, True, True, 2)
+    assert pair_loop(True, True, True, 2, symmetric=True) is not pair_loop(True, True, True, 2, symmetric=True,
+                                                                           parallel=True)
     with pytest.raises(ValueError, match="symmetric"):
         make_pair_loop(True, symmetric=1)
