@@ -82,8 +82,8 @@ EXTRA_CAMPAIGNS = (
     (ROOT / "examples" / "reproduction_ice_3kms_45deg.toml", ROOT / "data" / "reproduction" / "ice_3kms" / "results.nc"),
 )
 #: the test of hypothesis 7: 75 deg with the impactor aimed at the surface point (TOML, results.nc)
-AIM_TEST = (ROOT / "examples" / "reproduction_aim_surface_75deg.toml",
-            ROOT / "data" / "reproduction" / "aim_surface_75deg" / "results.nc")
+AIM_TEST = (ROOT / "examples" / "reproduction_aim_surface.toml",
+            ROOT / "data" / "reproduction" / "aim_surface" / "results.nc")
 #: the gravity-regime resolution study (TOML, results.nc, runs directory: the main campaign's)
 CONVERGENCE = (ROOT / "examples" / "reproduction_convergence_10km.toml",
                ROOT / "data" / "reproduction" / "convergence_10km" / "results.nc",
