@@ -1388,7 +1388,43 @@ def _aim_test_section(rep: Report, sec) -> str:
     else:
         L.append("No 75-deg group of the test is done yet: nothing measured.")
     L.append("")
+    L += _aim_shoemaker_rows(rep, sec)
     return "\n".join(L)
+
+
+def _aim_shoemaker_rows(rep: Report, sec) -> list[str]:
+    """Shoemaker means (Eq. 5, ``qdstar.shoemaker.shoemaker_mean``) at the radii where the test has
+    every angle of the main design but 0 deg (taken from the main campaign: b = 0 either way)."""
+    from qdstar.shoemaker import shoemaker_mean
+
+    angles = tuple(rep.design.angles)
+    main = {(g.radius, g.angle): g.q_dstar for g in rep.groups if g.status == "done"}
+    surf = {(g.radius, g.angle): g.q_dstar for g in sec.report.groups if g.status == "done"}
+    rows = []
+    for R in rep.design.radii:
+        qm = [main.get((R, a), math.nan) for a in angles]
+        qs = [main.get((R, a), math.nan) if a == 0.0 else surf.get((R, a), math.nan) for a in angles]
+        if not np.all(np.isfinite(qs)):
+            continue
+        law = rep.paper["law"].qdstar(R)
+        bm = float(shoemaker_mean(angles, qm)) if np.all(np.isfinite(qm)) else math.nan
+        bs = float(shoemaker_mean(angles, qs))
+        rows.append((R, bm, bs, law))
+    if not rows:
+        return ["Shoemaker means under the surface aim: no radius has all angles done yet.", ""]
+    L = [f"Shoemaker means over {', '.join(f'{a:g}' for a in angles)} deg (Eq. 5; 0 deg from the main "
+         "campaign, where both conventions agree) against Table III's Qbar_D*:", "",
+         "| R | Qbar_D*, b = (R_t+R_p) sin a | Qbar_D*, b = R_t sin a | Table III | ratio, (R_t+R_p) | ratio, R_t |",
+         "|---|---|---|---|---|---|"]
+    for R, bm, bs, law in rows:
+        L.append(f"| {_rlabel(R)} | {_e(bm)} | {_e(bs)} | {_e(law)} | "
+                 f"{'-' if not np.isfinite(bm) else f'{bm / law:.2f}'} | {bs / law:.2f} |")
+    L.append("")
+    L.append("Measured: with the surface aim the Shoemaker means are " + ", ".join(
+        f"{_rlabel(R)} {bs / law:.2f}" + (f" (was {bm / law:.2f})" if np.isfinite(bm) else "")
+        for R, bm, bs, law in rows) + " of Table III.")
+    L.append("")
+    return L
 
 
 def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: list[str],

@@ -423,3 +423,21 @@ def test_aim_test_section_compares_both_conventions():
     rp = (2 * s[(1e6, 75.0)].q_dstar / 3.0e5**2) ** (1 / 3)
     assert f"{intercepted_fraction(1.0, rp, 75.0, aim='surface'):.3f}" in text
     assert "2 of 2 groups done" in text
+
+
+def test_aim_shoemaker_rows_use_the_main_zero_degree_value():
+    """With a test campaign equal to the main one at 30-75 deg, the surface-aim Shoemaker mean
+    equals the main one; at radii where the test lacks an angle there is no row."""
+    from qdstar.shoemaker import shoemaker_mean
+
+    rep = rr.analyse(_campaign(), DESIGN)
+    d = rr.Design(material="basalt", velocity=3.0e5, radii=(3.0, 1e6), angles=(30.0, 45.0, 60.0, 75.0),
+                  n_target=5000, name="aim_test")
+    ds = _campaign()
+    keep = np.isin(ds.target_radius.values, (3.0, 1e6)) & (ds.angle.values > 0)
+    sec = rr.CampaignSection(design=d, report=rr.analyse(ds.isel(run=np.flatnonzero(keep)), d))
+    text = "\n".join(rr._aim_shoemaker_rows(rep, sec))
+    q = [next(g.q_dstar for g in rep.groups if g.radius == 1e6 and g.angle == a) for a in PAPER_ANGLES]
+    ratio = float(shoemaker_mean(PAPER_ANGLES, q)) / PUB.qdstar(1e6)
+    assert f"10 km {ratio:.2f} (was {ratio:.2f})" in text
+    assert text.count("| 3 cm |") == 1 and "| 1 km |" not in text
