@@ -1350,9 +1350,10 @@ def _aim_test_section(rep: Report, sec) -> str:
              "Intercepted = the share of the impactor's cross-section whose path meets the target at that "
              "Q_D* (`sph.scenarios.intercepted_fraction`, R_p/R_t = (2 Q_D*/v^2)^(1/3)).")
     L.append("")
-    L.append("| R | Q_D*(0 deg) | Q_D*(75), b = (R_t+R_p) sin a | Q_D*(75), b = R_t sin a | 75/0, (R_t+R_p) | "
-             "75/0, R_t | intercepted, (R_t+R_p) | intercepted, R_t | runs (R_t) | f of the runs (R_t aim, Q order) |")
-    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    L.append("| R | alpha (deg) | Q_D*(0 deg) | Q_D*(alpha), b = (R_t+R_p) sin a | Q_D*(alpha), b = R_t sin a | "
+             "alpha/0, (R_t+R_p) | alpha/0, R_t | intercepted, (R_t+R_p) | intercepted, R_t | runs (R_t) | "
+             "f of the runs (R_t aim, Q order) |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
     ratios = []
     for a_ in sec.design.angles:
         for R in sec.design.radii:
@@ -1372,21 +1373,24 @@ def _aim_test_section(rep: Report, sec) -> str:
             rc = qc / q0 if np.isfinite(qc) and np.isfinite(q0) else math.nan
             rs = qs / q0 if np.isfinite(qs) and np.isfinite(q0) else math.nan
             if np.isfinite(rs):
-                ratios.append((R, rc, rs))
+                ratios.append((a_, R, rc, rs))
             st = gs.status if gs is not None else "pending"
-            L.append(f"| {_rlabel(R)} | {_e(q0)} | {_e(qc)} | {_e(qs)} ({st}) | "
+            L.append(f"| {_rlabel(R)} | {a_:g} | {_e(q0)} | {_e(qc)} | {_e(qs)} ({st}) | "
                      f"{'-' if not np.isfinite(rc) else f'{rc:.1f}'} | {'-' if not np.isfinite(rs) else f'{rs:.1f}'} | "
                      f"{frac(qc, 'contact')} | {frac(qs, 'surface')} | {gs.n_runs if gs else 0} | "
                      f"{' '.join(f'{x:.2f}' for x in (gs.f if gs else ()))} |")
     L.append("")
     if ratios:
-        lo = min(r[2] for r in ratios)
-        hi = max(r[2] for r in ratios)
-        txt = ", ".join(f"{_rlabel(R)} {rs:.1f} (was {rc:.1f})" for R, rc, rs in ratios if np.isfinite(rc))
-        L.append(f"Measured: with the surface aim Q_D*(75 deg)/Q_D*(0 deg) = {txt}; range {lo:.1f}-{hi:.1f} "
-                 "against the paper's \"about a factor 10\" (Sect. 4.1).")
+        for a_ in sorted({r[0] for r in ratios}):
+            sel = [r for r in ratios if r[0] == a_]
+            lo, hi = min(r[3] for r in sel), max(r[3] for r in sel)
+            txt = ", ".join(f"{_rlabel(R)} {rs:.1f}" + (f" (was {rc:.1f})" if np.isfinite(rc) else "")
+                            for _, R, rc, rs in sel)
+            L.append(f"- Measured at {a_:g} deg: with the surface aim Q_D*({a_:g} deg)/Q_D*(0 deg) = {txt}; "
+                     f"range {lo:.1f}-{hi:.1f}" + (" against the paper's \"about a factor 10\" for 75 deg "
+                                                   "(Sect. 4.1)." if a_ == 75.0 else "."))
     else:
-        L.append("No 75-deg group of the test is done yet: nothing measured.")
+        L.append("No group of the test is done yet: nothing measured.")
     L.append("")
     L += _aim_shoemaker_rows(rep, sec)
     return "\n".join(L)

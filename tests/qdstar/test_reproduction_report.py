@@ -419,7 +419,7 @@ def test_aim_test_section_compares_both_conventions():
     r_main = m[(1e6, 75.0)].q_dstar / m[(1e6, 0.0)].q_dstar
     r_surf = s[(1e6, 75.0)].q_dstar / m[(1e6, 0.0)].q_dstar
     assert r_surf < r_main
-    assert f"10 km {r_surf:.1f} (was {r_main:.1f})" in text
+    assert f"10 km {r_surf:.1f} (was {r_main:.1f})" in text and "Measured at 75 deg" in text
     rp = (2 * s[(1e6, 75.0)].q_dstar / 3.0e5**2) ** (1 / 3)
     assert f"{intercepted_fraction(1.0, rp, 75.0, aim='surface'):.3f}" in text
     assert "2 of 2 groups done" in text
