@@ -84,6 +84,9 @@ EXTRA_CAMPAIGNS = (
 #: the test of hypothesis 7: 75 deg with the impactor aimed at the surface point (TOML, results.nc)
 AIM_TEST = (ROOT / "examples" / "reproduction_aim_surface.toml",
             ROOT / "data" / "reproduction" / "aim_surface" / "results.nc")
+#: the seed-noise test of hypothesis 4: (seed, TOML, results.nc) with the main campaign's seed 1 beside them
+SEED_CAMPAIGNS = tuple((sd, ROOT / "examples" / f"reproduction_seed{sd}_45deg.toml",
+                        ROOT / "data" / "reproduction" / f"seed{sd}_45deg" / "results.nc") for sd in (2, 3))
 #: the gravity-regime resolution study (TOML, results.nc, runs directory: the main campaign's)
 CONVERGENCE = (ROOT / "examples" / "reproduction_convergence_10km.toml",
                ROOT / "data" / "reproduction" / "convergence_10km" / "results.nc",
@@ -277,6 +280,7 @@ class Report:
     convergence: object = None                        # Convergence of the resolution study (run())
     selection: list = field(default_factory=list)     # selection_check rows (run())
     aim_test: object = None                           # CampaignSection of the b = R_t sin(alpha) test (run())
+    seeds: list = field(default_factory=list)         # (seed, CampaignSection) of the seed-noise campaigns (run())
 
 
 def _angle_factor(angle: float) -> float:
@@ -1335,6 +1339,27 @@ def _overweight_text(rep: Report) -> str:
             "bound includes impactor mass, so f(Q) turns upwards and f = 0.5 may never be bracketed.")
 
 
+def _seed_text(rep: Report) -> str:
+    """Hypothesis 4, measured: Q_D* of the same (R, alpha) group with other seeds beside seed 1."""
+    if not rep.seeds:
+        return ""
+    main = {(g.radius, g.angle): g.q_dstar for g in rep.groups if g.status == "done"}
+    keys = sorted({(g.radius, g.angle) for _, sec in rep.seeds for g in sec.report.groups})
+    parts = []
+    for R, a in keys:
+        vals = [(1, main.get((R, a), math.nan))]
+        for sd, sec in rep.seeds:
+            g = next((g for g in sec.report.groups if (g.radius, g.angle) == (R, a)), None)
+            vals.append((sd, g.q_dstar if g is not None and g.status == "done" else math.nan))
+        q = np.array([v for _, v in vals])
+        ok = q[np.isfinite(q)]
+        spread = (f"; mean {np.mean(ok):.3g} erg/g, scatter {np.std(ok, ddof=1) / np.mean(ok):.1%} (1 sigma of "
+                  f"{ok.size} seeds)") if ok.size >= 2 else ""
+        parts.append(f"{_rlabel(R)}/{a:g} deg: " + ", ".join(
+            f"seed {sd} {_e(v)}" if np.isfinite(v) else f"seed {sd} pending" for sd, v in vals) + spread)
+    return "  Measured (campaigns `reproduction_seed*_45deg`): " + "; ".join(parts) + "."
+
+
 def _aim_test_section(rep: Report, sec) -> str:
     """Section 7.1: Q_D* at 75 deg with b = R_t sin(alpha) (``sec``, the aim-test campaign) beside
     the main campaign's b = (R_t + R_p) sin(alpha) and 0 deg, and the intercepted fractions."""
@@ -1795,7 +1820,7 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
       "column 'x angle factor' that differ from those of the Shoemaker means measure that assumption.")
     w("4. *Lattice noise.* With ~5000 particles on a lattice the outcome of one run scatters by a few per cent in "
       "f between seeds (one seed per group here); the parabola turns an error of 0.03-0.05 in f into ~5-10 % in "
-      "Q_D*.  Test: the same group with seeds 2 and 3.")
+      "Q_D*.  Test: the same group with seeds 2 and 3." + _seed_text(rep))
     w("5. *The damage cut.* Intact fragments are friends-of-friends of particles with D < 0.9 "
       "(`docs/scenes_and_analysis.md`); M_lif*/M_pb (Fig. 11 style) depends directly on that cut, and M_lr "
       "through the rigid units of the bound-aggregate search.  Test: re-analyse the final states with cuts "
@@ -1847,14 +1872,15 @@ def run(results: Path | None, out: Path, *, config: Path = DEFAULT_CONFIG, runs_
         design: Design | None = None, command: str = "python -m benchmarks.reproduction_report",
         convergence_md: Path = CONVERGENCE_MD, qdstar_md: Path = QDSTAR_MD, extras=(),
         convergence=None, late_time_md: Path | None = LATE_TIME_MD, figures: bool = True,
-        run_choice_md: Path | None = RUN_CHOICE_MD, aim_test=None) -> tuple[Report, Path]:
+        run_choice_md: Path | None = RUN_CHOICE_MD, aim_test=None, seeds=()) -> tuple[Report, Path]:
     """Analyse, draw and write ``out/reproduction.md``; returns the main report and the markdown path.
 
     ``results``/``runs_dir``/``config`` (or ``design``): the main, all-angle campaign.  ``extras``:
     (config or :class:`Design`, results, runs_dir or None) per single-angle campaign (runs_dir None:
     ``runs/`` next to its results).  ``convergence``: (config or Design, results, runs_dir) of the
     resolution study, or None.  ``aim_test``: (config, results) of the b = R_t sin(alpha) test of
-    hypothesis 7 (section 7.1; run files in ``runs/`` next to results), or None.  Every design is
+    hypothesis 7 (section 7.1; run files in ``runs/`` next to results), or None.  ``seeds``:
+    (seed, config, results) of the seed-noise campaigns of hypothesis 4.  Every design is
     read before any data, so a bad config fails first.
     The sections of the extras and the study are attached to the returned report
     (``rep.extras``, ``rep.convergence``, ``rep.selection``).  ``figures=False`` skips drawing (the
@@ -1879,6 +1905,9 @@ def run(results: Path | None, out: Path, *, config: Path = DEFAULT_CONFIG, runs_
     if aim_spec is not None:
         dx, r, rd, cfg = aim_spec
         rep.aim_test = load_campaign(cfg, r, rd, design=dx, cache=cache)
+    for sd, c, r in seeds:
+        r = Path(r)
+        rep.seeds.append((int(sd), load_campaign(Path(c), r, r.parent / "runs", cache=cache)))
     notes = rep.notes
     rep.extras = [load_campaign(cfg, r, rd, design=dx, cache=cache) for dx, r, rd, cfg in ex_specs]
     if conv_spec is not None:
@@ -1941,6 +1970,8 @@ def main(argv=None) -> int:
                    help="the b = R_t sin(alpha) test of hypothesis 7 (default: "
                         f"{_rel(AIM_TEST[0])} {_rel(AIM_TEST[1])})")
     p.add_argument("--no-aim-test", action="store_true", help="no section 7.1")
+    p.add_argument("--no-seeds", action="store_true", help="no seed-noise campaigns in hypothesis 4 (default: "
+                   + ", ".join(_rel(c) for _, c, _ in SEED_CAMPAIGNS) + ")")
     p.add_argument("--out", default=str(ROOT / "docs"), help="output directory (default: %(default)s)")
     args = argv if argv is not None else sys.argv[1:]
     try:
@@ -1957,7 +1988,8 @@ def main(argv=None) -> int:
     cmd = "python -m benchmarks.reproduction_report" + (f" {' '.join(args)}" if args else "")
     try:
         rep, md = run(res, Path(a.out), config=Path(a.config), runs_dir=runs_dir, command=cmd.strip(),
-                      extras=extras, convergence=conv, aim_test=aim)
+                      extras=extras, convergence=conv, aim_test=aim,
+                      seeds=() if a.no_seeds else SEED_CAMPAIGNS)
     except (ValueError, FileNotFoundError) as exc:
         print(f"reproduction_report: {exc}", file=sys.stderr)
         return 2

@@ -441,3 +441,18 @@ def test_aim_shoemaker_rows_use_the_main_zero_degree_value():
     ratio = float(shoemaker_mean(PAPER_ANGLES, q)) / PUB.qdstar(1e6)
     assert f"10 km {ratio:.2f} (was {ratio:.2f})" in text
     assert text.count("| 3 cm |") == 1 and "| 1 km |" not in text
+
+
+def test_seed_text_lists_each_seed_and_the_scatter():
+    rep = rr.analyse(_campaign(), DESIGN)
+    assert rr._seed_text(rep) == ""
+    d = rr.Design(material="basalt", velocity=3.0e5, radii=(1e6,), angles=(45.0,), n_target=5000, name="s")
+    ds = _campaign()
+    keep = np.flatnonzero(np.isclose(ds.target_radius.values, 1e6) & (ds.angle.values == 45.0))
+    sec = rr.CampaignSection(design=d, report=rr.analyse(ds.isel(run=keep), d))
+    empty = rr.CampaignSection(design=d, report=rr.analyse(None, d))
+    rep.seeds = [(2, sec), (3, empty)]
+    text = rr._seed_text(rep)
+    q1 = next(g.q_dstar for g in rep.groups if g.radius == 1e6 and g.angle == 45.0)
+    assert f"10 km/45 deg: seed 1 {rr._e(q1)}, seed 2 {rr._e(q1)}, seed 3 pending" in text
+    assert "scatter 0.0% (1 sigma of 2 seeds)" in text
