@@ -87,6 +87,10 @@ AIM_TEST = (ROOT / "examples" / "reproduction_aim_surface.toml",
 #: the seed-noise test of hypothesis 4: (seed, TOML, results.nc) with the main campaign's seed 1 beside them
 SEED_CAMPAIGNS = tuple((sd, ROOT / "examples" / f"reproduction_seed{sd}_45deg.toml",
                         ROOT / "data" / "reproduction" / f"seed{sd}_45deg" / "results.nc") for sd in (2, 3))
+#: the strength-regime resolution study with the campaign's settings (TOML, results.nc, runs directory)
+STRENGTH_CONVERGENCE = (ROOT / "examples" / "reproduction_convergence_3m.toml",
+                        ROOT / "data" / "reproduction" / "convergence_3m" / "results.nc",
+                        ROOT / "data" / "reproduction" / "basalt_3kms" / "runs")
 #: the gravity-regime resolution study (TOML, results.nc, runs directory: the main campaign's)
 CONVERGENCE = (ROOT / "examples" / "reproduction_convergence_10km.toml",
                ROOT / "data" / "reproduction" / "convergence_10km" / "results.nc",
@@ -281,6 +285,7 @@ class Report:
     selection: list = field(default_factory=list)     # selection_check rows (run())
     aim_test: object = None                           # CampaignSection of the b = R_t sin(alpha) test (run())
     seeds: list = field(default_factory=list)         # (seed, CampaignSection) of the seed-noise campaigns (run())
+    strength_convergence: object = None               # Convergence of the strength-regime study (run())
 
 
 def _angle_factor(angle: float) -> float:
@@ -1026,13 +1031,14 @@ def _strength_rows(convergence_md: Path) -> list[dict]:
 
 
 def _convergence_section(conv: Convergence, out: Path, conv_file: Path | None, convergence_md: Path,
-                         main_design: Design, main_group: GroupRow | None = None, main_config=None) -> str:
+                         main_design: Design, main_group: GroupRow | None = None, main_config=None,
+                         heading: str = "5.1 Gravity regime") -> str:
     d = conv.design
     R, a = d.radii[0], d.angles[0]
     pub = published_law(d.material, d.velocity)
     L = []
     w = L.append
-    w(f"### 5.1 Gravity regime, R = {_rlabel(R)} (campaign `{d.name}`)")
+    w(f"### {heading}, R = {_rlabel(R)} (campaign `{d.name}`)")
     w("")
     w(f"{d.label}, R = {_rlabel(R)}, {a:g} deg at N_t = " + ", ".join(str(r.n_target) for r in conv.rows)
       + f" target particles, with {_same_settings_text(conv.config, main_config)}.  Input: "
@@ -1719,6 +1725,12 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
               f"{_e(ours.q_dstar) if ours else 'pending'} | {_e(ours.q_dstar / q4, '.2f') if ours else '-'} | "
               f"{r.get('group wall (s)')} |")
         w("")
+    sc = rep.strength_convergence
+    if sc is not None:
+        mg = next((g for g in rep.groups if np.isclose(g.radius, sc.design.radii[0], rtol=1e-6)
+                   and np.isclose(g.angle, sc.design.angles[0])), None)
+        w(_convergence_section(sc, out, None, convergence_md, d, mg, main_paths[0],
+                               heading="5.4 Strength regime with the campaign's settings"))
     if conv is None:
         w("No gravity-regime resolution study was given to this report (`--convergence none`).")
         w("")
@@ -1872,7 +1884,8 @@ def run(results: Path | None, out: Path, *, config: Path = DEFAULT_CONFIG, runs_
         design: Design | None = None, command: str = "python -m benchmarks.reproduction_report",
         convergence_md: Path = CONVERGENCE_MD, qdstar_md: Path = QDSTAR_MD, extras=(),
         convergence=None, late_time_md: Path | None = LATE_TIME_MD, figures: bool = True,
-        run_choice_md: Path | None = RUN_CHOICE_MD, aim_test=None, seeds=()) -> tuple[Report, Path]:
+        run_choice_md: Path | None = RUN_CHOICE_MD, aim_test=None, seeds=(),
+        strength_convergence=None) -> tuple[Report, Path]:
     """Analyse, draw and write ``out/reproduction.md``; returns the main report and the markdown path.
 
     ``results``/``runs_dir``/``config`` (or ``design``): the main, all-angle campaign.  ``extras``:
@@ -1908,6 +1921,9 @@ def run(results: Path | None, out: Path, *, config: Path = DEFAULT_CONFIG, runs_
     for sd, c, r in seeds:
         r = Path(r)
         rep.seeds.append((int(sd), load_campaign(Path(c), r, r.parent / "runs", cache=cache)))
+    if strength_convergence is not None:
+        c, r, rd = (Path(x) if x is not None else None for x in strength_convergence)
+        rep.strength_convergence = load_convergence(c, r, rd, cache=cache)
     notes = rep.notes
     rep.extras = [load_campaign(cfg, r, rd, design=dx, cache=cache) for dx, r, rd, cfg in ex_specs]
     if conv_spec is not None:
@@ -1970,6 +1986,8 @@ def main(argv=None) -> int:
                    help="the b = R_t sin(alpha) test of hypothesis 7 (default: "
                         f"{_rel(AIM_TEST[0])} {_rel(AIM_TEST[1])})")
     p.add_argument("--no-aim-test", action="store_true", help="no section 7.1")
+    p.add_argument("--no-strength-convergence", action="store_true",
+                   help=f"no section 5.4 (default: {_rel(STRENGTH_CONVERGENCE[0])})")
     p.add_argument("--no-seeds", action="store_true", help="no seed-noise campaigns in hypothesis 4 (default: "
                    + ", ".join(_rel(c) for _, c, _ in SEED_CAMPAIGNS) + ")")
     p.add_argument("--out", default=str(ROOT / "docs"), help="output directory (default: %(default)s)")
@@ -1989,7 +2007,8 @@ def main(argv=None) -> int:
     try:
         rep, md = run(res, Path(a.out), config=Path(a.config), runs_dir=runs_dir, command=cmd.strip(),
                       extras=extras, convergence=conv, aim_test=aim,
-                      seeds=() if a.no_seeds else SEED_CAMPAIGNS)
+                      seeds=() if a.no_seeds else SEED_CAMPAIGNS,
+                      strength_convergence=None if a.no_strength_convergence else STRENGTH_CONVERGENCE)
     except (ValueError, FileNotFoundError) as exc:
         print(f"reproduction_report: {exc}", file=sys.stderr)
         return 2

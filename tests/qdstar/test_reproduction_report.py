@@ -456,3 +456,15 @@ def test_seed_text_lists_each_seed_and_the_scatter():
     q1 = next(g.q_dstar for g in rep.groups if g.radius == 1e6 and g.angle == 45.0)
     assert f"10 km/45 deg: seed 1 {rr._e(q1)}, seed 2 {rr._e(q1)}, seed 3 pending" in text
     assert "scatter 0.0% (1 sigma of 2 seeds)" in text
+
+
+def test_strength_convergence_section_has_its_own_heading(tmp_path):
+    """Section 5.4 (the strength-regime study with the campaign's settings) renders from a
+    Convergence of its own, headed as such; absent, there is no 5.4."""
+    d = dataclasses.replace(DESIGN, radii=(300.0,), angles=(45.0,), n_target=2000, n_targets=(2000, 5000),
+                            name="conv3m")
+    conv = rr.analyse_convergence(None, d)
+    text = rr._convergence_section(conv, tmp_path, None, tmp_path / "none.md", DESIGN,
+                                   heading="5.4 Strength regime with the campaign's settings")
+    assert text.startswith("### 5.4 Strength regime with the campaign's settings, R = 3 m (campaign `conv3m`)")
+    assert "0 of 2 resolutions done" in text
