@@ -819,6 +819,60 @@ def make_angle_figures(sections: list, figdir: Path, angle: float = 45.0) -> dic
     return files
 
 
+def _aim_shoemaker(rep: Report, sec) -> list:
+    """(R, Qbar main, Qbar surface, Table III) of :func:`_aim_shoemaker_rows` (cm, erg/g)."""
+    from qdstar.shoemaker import shoemaker_mean
+
+    angles = tuple(rep.design.angles)
+    main = {(g.radius, g.angle): g.q_dstar for g in rep.groups if g.status == "done"}
+    surf = {(g.radius, g.angle): g.q_dstar for g in sec.report.groups if g.status == "done"}
+    rows = []
+    for R in rep.design.radii:
+        qm = [main.get((R, a), math.nan) for a in angles]
+        qs = [main.get((R, a), math.nan) if a == 0.0 else surf.get((R, a), math.nan) for a in angles]
+        if np.all(np.isfinite(qs)):
+            bm = float(shoemaker_mean(angles, qm)) if np.all(np.isfinite(qm)) else math.nan
+            rows.append((R, bm, float(shoemaker_mean(angles, qs)), rep.paper["law"].qdstar(R)))
+    return rows
+
+
+def make_aim_figure(rep: Report, sec, path: Path) -> Path:
+    """Section 7.1's figure: Q_D*(alpha)/Q_D*(0) vs R with both impact-parameter conventions (left),
+    Shoemaker means / Table III with both (right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    main = {(g.radius, g.angle): g.q_dstar for g in rep.groups if g.status == "done"}
+    surf = {(g.radius, g.angle): g.q_dstar for g in sec.report.groups if g.status == "done"}
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11.5, 4.6))
+    for k, a in enumerate(sorted(sec.design.angles)):
+        for conv, src, ls, fill in (("b = (R_t+R_p) sin a", main, "--", "none"), ("b = R_t sin a", surf, "-", None)):
+            pts = [(R / 1e5, src[(R, a)] / main[(R, 0.0)]) for R in sec.design.radii
+                   if (R, a) in src and (R, 0.0) in main and np.isfinite(src[(R, a)])]
+            if pts:
+                x, y = zip(*pts)
+                ax.plot(x, y, ls, marker="o", color=f"C{k}", mfc=fill, label=f"{a:g} deg, {conv}")
+    ax.axhline(10.0, color="k", lw=0.8, ls=":", label="paper: 75/0 'about a factor 10'")
+    ax.set(xscale="log", yscale="log", xlabel="target radius R (km)", ylabel="Q_D*(alpha) / Q_D*(0 deg)",
+           title=f"{rep.design.label}: angle factor, two impact-parameter conventions")
+    ax.legend(fontsize=7)
+    rows = _aim_shoemaker(rep, sec)
+    if rows:
+        R, bm, bs, law = (np.array(v) for v in zip(*rows))
+        bx.plot(R / 1e5, bm / law, "--o", mfc="none", color="C3", label="Shoemaker mean, b = (R_t+R_p) sin a")
+        bx.plot(R / 1e5, bs / law, "-o", color="C0", label="Shoemaker mean, b = R_t sin a (0 deg: main)")
+    bx.axhline(1.0, color="k", lw=0.8)
+    bx.set(xscale="log", yscale="log", xlabel="target radius R (km)", ylabel="Qbar_D* / Table III",
+           title="Shoemaker means against Table III")
+    bx.legend(fontsize=7)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
 def make_convergence_figure(conv: Convergence, strength: list, path: Path, quoted: list = ()) -> Path:
     """Q_D* vs N at the study's radius (with Table III and the power-law trend), Q_D*/Q_D*(finest) - 1
     for this study and the quoted strength-regime one, and the group wall time vs N.
@@ -1366,7 +1420,7 @@ def _seed_text(rep: Report) -> str:
     return "  Measured (campaigns `reproduction_seed*_45deg`): " + "; ".join(parts) + "."
 
 
-def _aim_test_section(rep: Report, sec) -> str:
+def _aim_test_section(rep: Report, sec, out: Path | None = None, fig: Path | None = None) -> str:
     """Section 7.1: Q_D* at 75 deg with b = R_t sin(alpha) (``sec``, the aim-test campaign) beside
     the main campaign's b = (R_t + R_p) sin(alpha) and 0 deg, and the intercepted fractions."""
     from sph.scenarios import intercepted_fraction
@@ -1424,27 +1478,18 @@ def _aim_test_section(rep: Report, sec) -> str:
         L.append("No group of the test is done yet: nothing measured.")
     L.append("")
     L += _aim_shoemaker_rows(rep, sec)
+    if fig is not None and out is not None:
+        L += ["Left: Q_D*(alpha)/Q_D*(0 deg) against R, open markers and dashed: b = (R_t + R_p) sin alpha "
+              "(the main campaign), filled: b = R_t sin alpha; right: the Shoemaker means of both against Table III.",
+              "", f"![aim test]({os.path.relpath(fig, out)})", ""]
     return "\n".join(L)
 
 
 def _aim_shoemaker_rows(rep: Report, sec) -> list[str]:
     """Shoemaker means (Eq. 5, ``qdstar.shoemaker.shoemaker_mean``) at the radii where the test has
     every angle of the main design but 0 deg (taken from the main campaign: b = 0 either way)."""
-    from qdstar.shoemaker import shoemaker_mean
-
     angles = tuple(rep.design.angles)
-    main = {(g.radius, g.angle): g.q_dstar for g in rep.groups if g.status == "done"}
-    surf = {(g.radius, g.angle): g.q_dstar for g in sec.report.groups if g.status == "done"}
-    rows = []
-    for R in rep.design.radii:
-        qm = [main.get((R, a), math.nan) for a in angles]
-        qs = [main.get((R, a), math.nan) if a == 0.0 else surf.get((R, a), math.nan) for a in angles]
-        if not np.all(np.isfinite(qs)):
-            continue
-        law = rep.paper["law"].qdstar(R)
-        bm = float(shoemaker_mean(angles, qm)) if np.all(np.isfinite(qm)) else math.nan
-        bs = float(shoemaker_mean(angles, qs))
-        rows.append((R, bm, bs, law))
+    rows = _aim_shoemaker(rep, sec)
     if not rows:
         return ["Shoemaker means under the surface aim: no radius has all angles done yet.", ""]
     L = [f"Shoemaker means over {', '.join(f'{a:g}' for a in angles)} deg (Eq. 5; 0 deg from the main "
@@ -1843,7 +1888,7 @@ def render_markdown(rep: Report, files: dict, out: Path, command: str, sources: 
     w(_grazing_hypothesis(rep))
     w("")
     if rep.aim_test is not None:
-        w(_aim_test_section(rep, rep.aim_test))
+        w(_aim_test_section(rep, rep.aim_test, out, files.get("aim")))
     if rep.messages:
         w("Messages of the fit pipeline:")
         w("")
@@ -1939,6 +1984,8 @@ def run(results: Path | None, out: Path, *, config: Path = DEFAULT_CONFIG, runs_
                                                                                    n_target=r.n_target))]
     figdir = out / FIG_SUBDIR
     files = make_figures(rep, figdir) if figures else {}
+    if figures and rep.aim_test is not None:
+        files["aim"] = make_aim_figure(rep, rep.aim_test, figdir / "fig_aim_surface.png")
     angle_files = {}
     conv_file = None
     if rep.extras and figures:

@@ -468,3 +468,16 @@ def test_strength_convergence_section_has_its_own_heading(tmp_path):
                                    heading="5.4 Strength regime with the campaign's settings")
     assert text.startswith("### 5.4 Strength regime with the campaign's settings, R = 3 m (campaign `conv3m`)")
     assert "0 of 2 resolutions done" in text
+
+
+def test_aim_figure_is_drawn(tmp_path):
+    rep = rr.analyse(_campaign(), DESIGN)
+    d = rr.Design(material="basalt", velocity=3.0e5, radii=(3.0, 1e6), angles=(30.0, 45.0, 60.0, 75.0),
+                  n_target=5000, name="aim_test")
+    ds = _campaign()
+    keep = np.isin(ds.target_radius.values, (3.0, 1e6)) & (ds.angle.values > 0)
+    sec = rr.CampaignSection(design=d, report=rr.analyse(ds.isel(run=np.flatnonzero(keep)), d))
+    path = rr.make_aim_figure(rep, sec, tmp_path / "aim.png")
+    assert path.exists() and path.stat().st_size > 10_000
+    text = rr._aim_test_section(rep, sec, tmp_path, path)
+    assert "![aim test](aim.png)" in text
