@@ -425,17 +425,22 @@ def test_aim_test_section_compares_both_conventions():
     assert "2 of 2 groups done" in text
 
 
-def test_aim_shoemaker_rows_use_the_main_zero_degree_value():
-    """With a test campaign equal to the main one at 30-75 deg, the surface-aim Shoemaker mean
-    equals the main one; at radii where the test lacks an angle there is no row."""
-    from qdstar.shoemaker import shoemaker_mean
-
+def _main_and_aim_copy():
+    """The Table III campaign and, as the aim test, its own 30-75 deg groups at 3 cm and 10 km."""
     rep = rr.analyse(_campaign(), DESIGN)
     d = rr.Design(material="basalt", velocity=3.0e5, radii=(3.0, 1e6), angles=(30.0, 45.0, 60.0, 75.0),
                   n_target=5000, name="aim_test")
     ds = _campaign()
     keep = np.isin(ds.target_radius.values, (3.0, 1e6)) & (ds.angle.values > 0)
-    sec = rr.CampaignSection(design=d, report=rr.analyse(ds.isel(run=np.flatnonzero(keep)), d))
+    return rep, rr.CampaignSection(design=d, report=rr.analyse(ds.isel(run=np.flatnonzero(keep)), d))
+
+
+def test_aim_shoemaker_rows_use_the_main_zero_degree_value():
+    """With a test campaign equal to the main one at 30-75 deg, the surface-aim Shoemaker mean
+    equals the main one; at radii where the test lacks an angle there is no row."""
+    from qdstar.shoemaker import shoemaker_mean
+
+    rep, sec = _main_and_aim_copy()
     text = "\n".join(rr._aim_shoemaker_rows(rep, sec))
     q = [next(g.q_dstar for g in rep.groups if g.radius == 1e6 and g.angle == a) for a in PAPER_ANGLES]
     ratio = float(shoemaker_mean(PAPER_ANGLES, q)) / PUB.qdstar(1e6)
@@ -471,12 +476,7 @@ def test_strength_convergence_section_has_its_own_heading(tmp_path):
 
 
 def test_aim_figure_is_drawn(tmp_path):
-    rep = rr.analyse(_campaign(), DESIGN)
-    d = rr.Design(material="basalt", velocity=3.0e5, radii=(3.0, 1e6), angles=(30.0, 45.0, 60.0, 75.0),
-                  n_target=5000, name="aim_test")
-    ds = _campaign()
-    keep = np.isin(ds.target_radius.values, (3.0, 1e6)) & (ds.angle.values > 0)
-    sec = rr.CampaignSection(design=d, report=rr.analyse(ds.isel(run=np.flatnonzero(keep)), d))
+    rep, sec = _main_and_aim_copy()
     path = rr.make_aim_figure(rep, sec, tmp_path / "aim.png")
     assert path.exists() and path.stat().st_size > 10_000
     text = rr._aim_test_section(rep, sec, tmp_path, path)
