@@ -192,7 +192,10 @@ def test_rebuilds_allocate_nothing(with_big):
             assert rebuilt
             if nrt:
                 assert nrt().alloc - a0 < 150
-            assert peak - before < 4096 and after - before < 1024
+            # both bounds below the smallest O(N) array here (6 KB) and any per-cell table (> 8 KB);
+            # with a cold numba cache the first rebuilds keep 1.6-2.4 KB of dispatcher objects
+            # (measured in a fresh clone), so the retained bound is not the 1 KB it was
+            assert peak - before < 4096 and after - before < 4096
             assert _buffers(nl) == ptrs
             tracemalloc.stop()                            # the check below allocates
             assert np.array_equal(_pair_codes(nl), _kdtree_codes(xx, h, 1.0 + skin))
