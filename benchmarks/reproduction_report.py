@@ -819,13 +819,17 @@ def make_angle_figures(sections: list, figdir: Path, angle: float = 45.0) -> dic
     return files
 
 
+def _done_q(groups) -> dict:
+    """{(R cm, alpha deg): Q_D* erg/g} of the done groups with a finite Q_D*."""
+    return {(g.radius, g.angle): g.q_dstar for g in groups if g.status == "done" and np.isfinite(g.q_dstar)}
+
+
 def _aim_shoemaker(rep: Report, sec) -> list:
     """(R, Qbar main, Qbar surface, Table III) of :func:`_aim_shoemaker_rows` (cm, erg/g)."""
     from qdstar.shoemaker import shoemaker_mean
 
     angles = tuple(rep.design.angles)
-    main = {(g.radius, g.angle): g.q_dstar for g in rep.groups if g.status == "done"}
-    surf = {(g.radius, g.angle): g.q_dstar for g in sec.report.groups if g.status == "done"}
+    main, surf = _done_q(rep.groups), _done_q(sec.report.groups)
     rows = []
     for R in rep.design.radii:
         qm = [main.get((R, a), math.nan) for a in angles]
@@ -844,8 +848,7 @@ def make_aim_figure(rep: Report, sec, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    main = {(g.radius, g.angle): g.q_dstar for g in rep.groups if g.status == "done"}
-    surf = {(g.radius, g.angle): g.q_dstar for g in sec.report.groups if g.status == "done"}
+    main, surf = _done_q(rep.groups), _done_q(sec.report.groups)
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11.5, 4.6))
     for k, a in enumerate(sorted(sec.design.angles)):
         for conv, src, ls, fill in (("b = (R_t+R_p) sin a", main, "--", "none"), ("b = R_t sin a", surf, "-", None)):
@@ -1403,7 +1406,7 @@ def _seed_text(rep: Report) -> str:
     """Hypothesis 4, measured: Q_D* of the same (R, alpha) group with other seeds beside seed 1."""
     if not rep.seeds:
         return ""
-    main = {(g.radius, g.angle): g.q_dstar for g in rep.groups if g.status == "done"}
+    main = _done_q(rep.groups)
     keys = sorted({(g.radius, g.angle) for _, sec in rep.seeds for g in sec.report.groups})
     parts = []
     for R, a in keys:
@@ -1426,8 +1429,15 @@ def _aim_test_section(rep: Report, sec, out: Path | None = None, fig: Path | Non
     from sph.scenarios import intercepted_fraction
 
     d = rep.design
-    main = {(g.radius, g.angle): g for g in rep.groups}
+    qmain, qsurf = _done_q(rep.groups), _done_q(sec.report.groups)
     surf = {(g.radius, g.angle): g for g in sec.report.groups}
+
+    def frac(qd, angle, aim):
+        if not np.isfinite(qd):
+            return "-"
+        rp = (2.0 * qd / d.velocity**2) ** (1.0 / 3.0)
+        return f"{intercepted_fraction(1.0, rp, angle, aim=aim):.3f}"
+
     L = ["### 7.1 Test of hypothesis 7: the impactor aimed at the surface point (b = R_t sin alpha)", ""]
     L.append(f"Campaign `{sec.design.name}` ({_rel(sec.config) if sec.config else 'design given'}; "
              f"{sec.report.n_runs} runs, {sec.n_done} of {len(sec.report.groups)} groups done): the same "
@@ -1442,18 +1452,9 @@ def _aim_test_section(rep: Report, sec, out: Path | None = None, fig: Path | Non
     ratios = []
     for a_ in sec.design.angles:
         for R in sec.design.radii:
-            g0, gc, gs = main.get((R, 0.0)), main.get((R, a_)), surf.get((R, a_))
-
-            def q(g):
-                return g.q_dstar if g is not None and g.status == "done" and np.isfinite(g.q_dstar) else math.nan
-
-            q0, qc, qs = q(g0), q(gc), q(gs)
-
-            def frac(qd, aim):
-                if not np.isfinite(qd):
-                    return "-"
-                rp = (2.0 * qd / d.velocity**2) ** (1.0 / 3.0)
-                return f"{intercepted_fraction(1.0, rp, a_, aim=aim):.3f}"
+            gs = surf.get((R, a_))
+            q0, qc, qs = (qmain.get((R, 0.0), math.nan), qmain.get((R, a_), math.nan),
+                          qsurf.get((R, a_), math.nan))
 
             rc = qc / q0 if np.isfinite(qc) and np.isfinite(q0) else math.nan
             rs = qs / q0 if np.isfinite(qs) and np.isfinite(q0) else math.nan
@@ -1462,7 +1463,7 @@ def _aim_test_section(rep: Report, sec, out: Path | None = None, fig: Path | Non
             st = gs.status if gs is not None else "pending"
             L.append(f"| {_rlabel(R)} | {a_:g} | {_e(q0)} | {_e(qc)} | {_e(qs)} ({st}) | "
                      f"{'-' if not np.isfinite(rc) else f'{rc:.1f}'} | {'-' if not np.isfinite(rs) else f'{rs:.1f}'} | "
-                     f"{frac(qc, 'contact')} | {frac(qs, 'surface')} | {gs.n_runs if gs else 0} | "
+                     f"{frac(qc, a_, 'contact')} | {frac(qs, a_, 'surface')} | {gs.n_runs if gs else 0} | "
                      f"{' '.join(f'{x:.2f}' for x in (gs.f if gs else ()))} |")
     L.append("")
     if ratios:

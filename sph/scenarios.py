@@ -205,6 +205,11 @@ def impactor_mass_from_Q(Q: float, velocity: float, target_mass: float) -> float
     return 2.0 * target_mass * Q / velocity**2
 
 
+def _check_aim(aim):
+    if aim not in AIMS:
+        raise ValueError(f"aim={aim!r} is not allowed; use one of {', '.join(AIMS)}")
+
+
 def intercepted_fraction(target_radius: float, impactor_radius: float, angle: float,
                          aim: str = "contact") -> float:
     """Fraction of the impactor's cross-section whose straight path meets the target (0-1).
@@ -223,8 +228,7 @@ def intercepted_fraction(target_radius: float, impactor_radius: float, angle: fl
     a = math.radians(float(angle))
     if not (0.0 <= a < 0.5 * math.pi):
         raise ValueError(f"angle={angle!r} must satisfy 0 <= angle < 90 degrees")
-    if aim not in AIMS:
-        raise ValueError(f"aim={aim!r} is not allowed; use one of {', '.join(AIMS)}")
+    _check_aim(aim)
     d = (R + r if aim == "contact" else R) * math.sin(a)
     if d >= R + r:
         return 0.0
@@ -317,8 +321,7 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
         raise ValueError(f"arrangement={arrangement!r} is unknown; allowed: {', '.join(ARRANGEMENTS)}")
     if contact not in CONTACTS:
         raise ValueError(f"contact={contact!r} is not allowed; use one of {', '.join(CONTACTS)}")
-    if aim not in AIMS:
-        raise ValueError(f"aim={aim!r} is not allowed; use one of {', '.join(AIMS)}")
+    _check_aim(aim)
     if frame not in FRAMES:
         raise ValueError(f"frame={frame!r} is not allowed; use one of {', '.join(FRAMES)}")
     if gap is not None:
