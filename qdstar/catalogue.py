@@ -77,9 +77,25 @@ _SPEED_MATCH = 0.01        # a single-speed law answers for speeds within 1 % of
 _EXACT = 1e-9              # relative distance in speed below which an interpolating family returns a member
 
 
+@dataclass(frozen=True, kw_only=True)
 class _MassRatioLaw:
     """Q_D* of a law stated as the disrupting projectile-to-target mass ratio gamma* at one speed
-    (LS12, SL09): Q_D* = gamma* V^2 / 2.  The subclass gives ``_gamma(radius_cm)``."""
+    (LS12, SL09): Q_D* = gamma* V^2 / 2.  The subclass gives its constants and ``_gamma(radius_cm)``.
+
+    rho1 : g/cm^3 of the laws' R_C1 (1.0); rho : target (and projectile) density, g/cm^3;
+    velocity : impact speed, cm/s; r_min, r_max : validity range, cm.
+    """
+
+    rho1: float
+    rho: float
+    velocity: float
+    name: str = ""
+    citation: str = ""
+    r_min: float = 3.0
+    r_max: float = 1e7
+    s: float | None = None
+    interpolated: bool = False
+    material: str = ""
 
     def mass_ratio(self, radius) -> np.ndarray:
         """gamma* = m_p / M_t that disrupts a target of ``radius`` (cm or "1km") at this speed."""
@@ -101,26 +117,17 @@ class _MassRatioLaw:
         return (r >= self.r_min) & (r <= self.r_max)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class LS12Law(_MassRatioLaw):
     """Leinhardt & Stewart (2012) head-on threshold at one impact speed (module docstring; CGS).
 
-    c_star, mu_bar : LS12 fit constants; rho1 : g/cm^3 (1.0); rho : target (and projectile) density;
-    velocity : impact speed, cm/s.  ``qdstar(R)`` is Q_D* = gamma* V^2 / 2 in erg/g.
+    c_star, mu_bar : LS12 fit constants; the shared fields as ``_MassRatioLaw``.
+    ``qdstar(R)`` is Q_D* = gamma* V^2 / 2 in erg/g.
     """
 
     c_star: float
     mu_bar: float
-    rho1: float
-    rho: float
-    velocity: float
-    name: str = ""
-    citation: str = ""
     r_min: float = 1e5
-    r_max: float = 1e7
-    s: float | None = None
-    interpolated: bool = False
-    material: str = ""
 
     def equal_mass_threshold(self, r_c1):
         """Q*_RD for gamma = 1 (LS12 Eq. 28) in erg/g; ``r_c1`` in cm."""
@@ -160,28 +167,18 @@ def _ls12_gamma(law: LS12Law, radius: float) -> float:
     return math.exp(brentq(f, lo, hi, xtol=1e-14, rtol=1e-13, maxiter=200))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SL09Law(_MassRatioLaw):
     """Stewart & Leinhardt (2009) head-on threshold at one impact speed (module docstring; CGS).
 
-    q_s, q_g, phi, mu : SL09 constants (R_C1 in cm, V in cm/s); rho1 : g/cm^3 of R_C1 (1.0);
-    rho : target (and projectile) density; velocity : cm/s.  ``qdstar(R)`` = gamma* V^2 / 2, erg/g.
+    q_s, q_g, phi, mu : SL09 constants (R_C1 in cm, V in cm/s); the shared fields as
+    ``_MassRatioLaw``.  ``qdstar(R)`` = gamma* V^2 / 2, erg/g.
     """
 
     q_s: float
     q_g: float
     phi: float
     mu: float
-    rho1: float
-    rho: float
-    velocity: float
-    name: str = ""
-    citation: str = ""
-    r_min: float = 3.0
-    r_max: float = 1e7
-    s: float | None = None
-    interpolated: bool = False
-    material: str = ""
 
     def reduced_threshold(self, r_c1):
         """Q*_RD(R_C1, V) of SL09 in erg/g; ``r_c1`` in cm."""
