@@ -113,7 +113,7 @@ from numba import njit, prange
 
 from sph.physics.eos import eos_all, pack, pressure_sound_speed
 from sph.core.pair_loops import density_summation, pair_loop, zero_rates
-from sph.core.neighbours import NeighbourList
+from sph.core.neighbours import NeighbourList, needs_rebuild_shares
 from sph.core.options import SCHEMES, SolverOptions
 from sph.core.reconstruction import velocity_gradient
 
@@ -372,20 +372,6 @@ def _quiet_flags(sig, quiet):
                 if sig[i, a, b] != 0.0:
                     z = False
         quiet[i] = 1 if z else 0
-
-
-@njit(cache=True)
-def _needs_rebuild_lim(x, h, x_build, h_build, skin, lim):
-    """Like :func:`sph.core.neighbours.needs_rebuild` with a per-particle share lim (cm) of the skin:
-    True when some particle's displacement since the build plus the growth of its h exceeds lim_i."""
-    for i in range(x.shape[0]):
-        d0 = x[i, 0] - x_build[i, 0]
-        d1 = x[i, 1] - x_build[i, 1]
-        d2 = x[i, 2] - x_build[i, 2]
-        room = lim[i] - (h[i] - h_build[i])
-        if room < 0.0 or d0 * d0 + d1 * d1 + d2 * d2 > room * room:
-            return True
-    return False
 
 
 @njit(cache=True)
@@ -681,8 +667,7 @@ class Integrator:
         p = self.p
         nl = self.nl
         if self.skip_isolated:
-            rebuilt = (not nl.valid) or bool(_needs_rebuild_lim(p.x, p.h, nl.x_build, nl.h_build, nl.skin,
-                                                                self._lim))
+            rebuilt = (not nl.valid) or bool(needs_rebuild_shares(p.x, p.h, nl.x_build, nl.h_build, self._lim))
             if rebuilt:
                 nl.build(p.x, p.h)
         else:

@@ -62,7 +62,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["NeighbourList", "needs_rebuild", "radix_sort", "kth_smallest", "brute_force_pairs"]
+__all__ = ["NeighbourList", "needs_rebuild", "needs_rebuild_shares", "radix_sort", "kth_smallest", "brute_force_pairs"]
 
 _MAXKEY = 2.0 ** 62          # largest number of cells of a grid (int64 keys)
 _RADIX_BITS = 11
@@ -531,17 +531,33 @@ def _remember(order, tot, prev):
         prev[order[k]] = tot[k]
 
 
+@njit(cache=True, inline="always")
+def _outgrew_share(x, h, x_build, h_build, i, share):
+    """True when particle i's displacement since the build plus the growth of its h exceeds
+    share (cm), its part of the skin (module docstring)."""
+    d0 = x[i, 0] - x_build[i, 0]
+    d1 = x[i, 1] - x_build[i, 1]
+    d2 = x[i, 2] - x_build[i, 2]
+    room = share - (h[i] - h_build[i])      # what motion may use of the share
+    return room < 0.0 or d0 * d0 + d1 * d1 + d2 * d2 > room * room
+
+
 @njit(cache=True)
 def needs_rebuild(x, h, x_build, h_build, skin):
     """True when some particle's displacement since the build plus the growth of its h exceeds
     skin h_build (its share of the skin, see the module docstring)."""
-    n = x.shape[0]
-    for i in range(n):
-        d0 = x[i, 0] - x_build[i, 0]
-        d1 = x[i, 1] - x_build[i, 1]
-        d2 = x[i, 2] - x_build[i, 2]
-        room = skin * h_build[i] - (h[i] - h_build[i])      # what motion may use of the share
-        if room < 0.0 or d0 * d0 + d1 * d1 + d2 * d2 > room * room:
+    for i in range(x.shape[0]):
+        if _outgrew_share(x, h, x_build, h_build, i, skin * h_build[i]):
+            return True
+    return False
+
+
+@njit(cache=True)
+def needs_rebuild_shares(x, h, x_build, h_build, share):
+    """:func:`needs_rebuild` with a per-particle share (cm) of the skin, share >= skin h_build
+    (the isolated particles' wider limits, sph.core.integrate)."""
+    for i in range(x.shape[0]):
+        if _outgrew_share(x, h, x_build, h_build, i, share[i]):
             return True
     return False
 
