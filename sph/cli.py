@@ -4,6 +4,7 @@
     sph impact --material basalt --velocity 3km/s --radius 3m --angle 45 --Q 2e7erg/g --n-target 5000
                [--reaccumulate 1day]       then the N-body phase (sph.runs.handoff), both outcomes
                [--growth-law linear]       the damage growth law (sph.physics.fracture.damage; also qdstar)
+               [--remnant-seed fragment]   the bound aggregate's seed rule (sph.analysis.aggregates; also qdstar)
     sph qdstar --material basalt --velocity 3km/s --radius 3m --angle 45 --n-target 5000 -o qd.nc
     sph campaign examples/campaign_demo.toml -o results.nc [--scheduler tcp://host:8786] [--dry-run]
     sph reaccumulate RUN_OR_SNAPSHOT -o out.nc --time 1day            the N-body phase of a finished run
@@ -259,6 +260,10 @@ def _scene_args(p):
     p.add_argument("--growth-law", default=None, metavar="{cbrt,linear}",
                    help="damage growth with n exceeded flaws: d(D^1/3)/dt = n^(1/3) c_g/R_s (cbrt, the default: "
                         "the Grady-Kipp rate law) or n c_g/R_s (linear); docs/method.md#fracture")
+    p.add_argument("--remnant-seed", default=None, metavar="{largest,fragment}",
+                   help="seed of the bound-aggregate search: largest (the default: grown from the largest intact "
+                        "fragment and from the potential minimum, the heavier kept) or fragment (the fragment "
+                        "whenever it has 10 particles: the rule of earlier results files); sph.analysis.aggregates")
 
 
 def _growth_law(args):
@@ -271,6 +276,17 @@ def _growth_law(args):
         return FractureParams(growth_law=args.growth_law).growth_law
     except ValueError as e:
         raise ValueError(f"--{e}".replace("--growth_law=", "--growth-law=", 1)) from None
+
+
+def _remnant_seed(args):
+    """The --remnant-seed value checked (None: the solver's default)."""
+    if args.remnant_seed is None:
+        return None
+    from sph.analysis.aggregates import SEED_RULES
+
+    if args.remnant_seed not in SEED_RULES:
+        raise ValueError(f"--remnant-seed={args.remnant_seed!r} is not allowed; use one of {', '.join(SEED_RULES)}")
+    return args.remnant_seed
 
 
 def _threads(args):
@@ -293,9 +309,9 @@ def _base_spec(args, impactor_mass=None):
     R = parse_quantity(args.radius, "length", "radius")
     threads = _threads(args)
     options = (("threads", threads),) if threads is not None and args.synthetic is None else ()
-    law = _growth_law(args)
-    if law is not None:
-        options = tuple(sorted(options + (("growth_law", law),)))
+    for key, value in (("growth_law", _growth_law(args)), ("remnant_seed", _remnant_seed(args))):
+        if value is not None:
+            options = tuple(sorted(options + ((key, value),)))
     if impactor_mass is None:
         from qdstar.tables import material as _material
 
@@ -446,7 +462,7 @@ def _qdstar(args) -> int:
     # (the integrator itself still takes 1 below SERIAL_BELOW particles unless --threads forces N)
     threads = args.threads if args.threads is not None else (os.cpu_count() or 1)
     # the options that change the outcome enter the fingerprint of the run files (sph.runs.campaign)
-    scene = {k: v for k, v in base.options if k == "growth_law"}
+    scene = {k: v for k, v in base.options if k in ("growth_law", "remnant_seed")}
     camp = Campaign(name="qdstar", mode="qdstar", groups=[base], driver=driver, runner=runner_cfg,
                     end_rule=base.end_rule, cluster={"threads_per_worker": threads}, scene=scene)
     out = run_campaign(camp, args.output, runs_dir=args.runs_dir, executor="serial", progress=not _quiet(args),

@@ -12,12 +12,27 @@ Units of the binding test
     interact as point masses (exact for spheres).
 
 Iteration (the "well-known iterative procedure" of Sect. 3.3)
-    seed: taken from the *target* (``target``, a particle mask; default every particle): the
-    largest intact fragment of the target (of more than half target mass) if it has at least ``min_seed_particles``
-    particles, else the target unit at the minimum of the target's own potential (the potential
-    of the target units at the target units; impactor units neither seed nor shape the seed's
-    potential).  The paper's words are "the largest fragment, or if too small, the particle closest
-    to the potential minimum"; it does not say whose.  Taking them over all material makes a
+    seed: taken from the *target* (``target``, a particle mask; default every particle).  The
+    candidates are the largest intact fragment of the target (of more than half target mass) if
+    it has at least ``min_seed_particles`` particles, and the target unit at the minimum of the
+    target's own potential (the potential of the target units at the target units; impactor
+    units neither seed nor shape the seed's potential).  The paper's words are "the largest
+    fragment, or if too small, the particle closest to the potential minimum"; it says neither
+    what "too small" is nor whose.
+    ``seed="largest"`` (default) grows the aggregate from each candidate and keeps the heavier
+    (a tie keeps the fragment's): the fragment is "too small" exactly when the aggregate it seeds
+    is lighter than the potential minimum's, and the result is the largest bound aggregate the
+    procedure can find, which is what it is for.  ``seed="fragment"`` is the rule taken before
+    (the fragment whenever it has ``min_seed_particles`` particles).  Why it had to change: a
+    fragment of 10 particles is 2e-3 of a 5000-particle target but 2.4e-4 of a 42,000-particle
+    one, so at the paper's resolution chips of spalled material qualify.  In a 1 km basalt
+    target hit head-on at 3 km/s (42,000 + 800 particles, Q = 4.46e6 erg/g) the largest intact
+    fragment was a 25-particle chip (6e-4 M_t) on the far side, moving at 1.8 m/s against an
+    escape speed of 1.2 m/s; seeded there the aggregate was the fast rim around it, 0.045 M_t,
+    while seeded at the potential minimum the same end state holds a bound remnant of 0.60 M_t
+    (20,000 particles: 0.62).  The rule made f jump with the seed fragment's place, not with the
+    physics (``benchmarks/results/resolution_study.md``).
+    Taking the candidates over all material makes a
     projectile heavier than the target the seed whenever it outweighs the target's largest
     piece: in grazing gravity-regime runs with m_p ~ 2 M_t (100 km, 75 deg at 3 km/s) the
     escaping projectile became "the largest remnant" with M_lr/M_t = 1.4-2.4 moving at the impact
@@ -75,9 +90,11 @@ from sph.analysis.fragments import find_fragments, friends_of_friends, group_mom
 from sph.physics.fracture.overburden import G_CGS
 
 __all__ = ["BoundAggregate", "find_bound_aggregate", "largest_remnant", "unit_table", "potential_direct",
-           "spline_potential", "spherical_bound_aggregate", "DIRECT_MAX"]
+           "spline_potential", "spherical_bound_aggregate", "DIRECT_MAX", "SEED_RULES"]
 
 DIRECT_MAX = 60000
+#: the seed rules of :func:`find_bound_aggregate` (module notes)
+SEED_RULES = ("largest", "fragment")
 
 
 @dataclass
@@ -87,7 +104,8 @@ class BoundAggregate:
     members (N,) bool particle mask; mass g; impactor_mass g (members outside the target mask);
     position (3,) cm; velocity (3,) cm/s; spin (3,) g cm^2/s and inertia (3,3) g cm^2 about its
     centre of mass; n_particles;
-    n_iterations, converged; seed ("fragment" or "potential_minimum") and seed_unit;
+    n_iterations, converged; seed ("fragment" or "potential_minimum") and seed_unit; candidates:
+    (seed kind, aggregate mass g) of every seed tried (the chosen one is the heaviest);
     n_fragments: intact fragments among the members; largest_fragment: its index in the
     fragments Dataset (-1 if none) and largest_fragment_mass g; n_connected_groups,
     connected_mass_fraction, connect_length cm; history: member mass (g) after each iteration.
@@ -112,6 +130,7 @@ class BoundAggregate:
     connected_mass_fraction: float
     connect_length: float
     history: list
+    candidates: tuple = ()
 
 
 def unit_table(x, v, m, h, particle_fragment, n_fragments, particle_softening=0.5):
@@ -234,8 +253,37 @@ def _update_potential(phi, phi_of, members, pos, mass, soft, G, method, theta, d
     return out
 
 
+def _grow_aggregate(seed_unit, phi_all, uvel, upos, umass, usoft, G, method, theta, direct_max, max_iter):
+    """The iteration of the module notes from ``seed_unit``, every unit a member at the start
+    (``phi_all``: their potential).  Returns (members (n_units,) bool, iterations, converged,
+    member mass after each iteration)."""
+    members = np.ones(umass.shape[0], dtype=bool)
+    v_ref = uvel[seed_unit].copy()
+    history = []
+    converged = False
+    it = 0
+    phi, phi_of = phi_all, members
+    for it in range(1, max_iter + 1):
+        if it > 1:
+            phi = _update_potential(phi, phi_of, members, upos, umass, usoft, G, method, theta, direct_max)
+            phi_of = members
+        dv = uvel - v_ref
+        e = 0.5 * np.einsum("ij,ij->i", dv, dv) + phi  # per unit mass
+        new = e < 0.0
+        new[seed_unit] = True
+        changed = not np.array_equal(new, members)
+        members = new
+        mm = umass[members]
+        v_ref = (mm[:, None] * uvel[members]).sum(axis=0) / mm.sum()
+        history.append(float(mm.sum()))
+        if not changed:
+            converged = True
+            break
+    return members, it, converged, history
+
+
 def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = G_CGS,
-                         min_seed_particles: int = 10, max_iter: int = 50,
+                         seed: str = "largest", min_seed_particles: int = 10, max_iter: int = 50,
                          particle_softening: float = 0.5, method: str = "auto", theta: float = 0.5,
                          direct_max: int = DIRECT_MAX,
                          connect_length: float | None = None, require_connected: bool = False,
@@ -261,6 +309,8 @@ def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = 
         raise ValueError(f"max_iter={max_iter!r} must be an integer >= 1")
     if method not in ("auto", "tree", "direct"):
         raise ValueError(f"method={method!r} is not allowed; use 'auto', 'direct' or 'tree'")
+    if seed not in SEED_RULES:
+        raise ValueError(f"seed={seed!r} is not allowed; use one of {', '.join(SEED_RULES)}")
     if fragments is None and damage is not None:
         fragments = find_fragments(x, v, m, damage, h, **fragment_kw)
     if fragments is None:
@@ -288,34 +338,24 @@ def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = 
 
     # ---- seed: from the target, never from impactor material (module notes)
     target_frags = np.flatnonzero(utarget[:n_frag])  # fragments are sorted by mass
+    seeds = []
     if target_frags.size and frag_count[target_frags[0]] >= min_seed_particles:
-        seed_kind, seed_unit = "fragment", int(target_frags[0])
-    else:
+        seeds.append(("fragment", int(target_frags[0])))
+    if seed == "largest" or not seeds:
         phi_t = _member_potential(utarget, upos, umass, usoft, G, method, theta, direct_max)
-        seed_unit = int(np.flatnonzero(utarget)[np.argmin(phi_t[utarget])])
-        seed_kind = "potential_minimum"
+        seeds.append(("potential_minimum", int(np.flatnonzero(utarget)[np.argmin(phi_t[utarget])])))
 
-    members = np.ones(n_units, dtype=bool)
-    v_ref = uvel[seed_unit].copy()
-    history = []
-    converged = False
-    it = 0
-    phi, phi_of = None, None
-    for it in range(1, max_iter + 1):
-        phi = _update_potential(phi, phi_of, members, upos, umass, usoft, G, method, theta, direct_max)
-        phi_of = members
-        dv = uvel - v_ref
-        e = 0.5 * np.einsum("ij,ij->i", dv, dv) + phi  # per unit mass
-        new = e < 0.0
-        new[seed_unit] = True
-        changed = not np.array_equal(new, members)
-        members = new
-        mm = umass[members]
-        v_ref = (mm[:, None] * uvel[members]).sum(axis=0) / mm.sum()
-        history.append(float(mm.sum()))
-        if not changed:
-            converged = True
-            break
+    # the first pass (every unit a member) is the same for every seed
+    all_units = np.ones(n_units, dtype=bool)
+    phi_all = _update_potential(None, None, all_units, upos, umass, usoft, G, method, theta, direct_max)
+    best = None
+    candidates = []
+    for kind, unit_s in seeds:
+        grown = _grow_aggregate(unit_s, phi_all, uvel, upos, umass, usoft, G, method, theta, direct_max, max_iter)
+        candidates.append((kind, float(umass[grown[0]].sum())))
+        if best is None or candidates[-1][1] > candidates[best][1]:   # a tie keeps the fragment's
+            best, chosen = len(candidates) - 1, (kind, unit_s) + grown
+    seed_kind, seed_unit, members, it, converged, history = chosen
 
     pmask = members[unit]
     # ---- connectedness
@@ -340,7 +380,7 @@ def find_bound_aggregate(x, v, m, h, fragments=None, damage=None, *, G: float = 
         inertia=inertia[0], n_particles=int(pmask.sum()), n_iterations=it, converged=converged,
         seed=seed_kind, seed_unit=seed_unit, n_fragments=int(in_frags.size), largest_fragment=lf,
         largest_fragment_mass=lf_mass, n_connected_groups=int(ng), connected_mass_fraction=frac,
-        connect_length=float(connect_length), history=history,
+        connect_length=float(connect_length), history=history, candidates=tuple(candidates),
     )
 
 

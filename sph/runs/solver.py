@@ -34,6 +34,10 @@ results files written before it was introduced used rho_limit = 0 and E < 0 uncl
 n c_g / R_s; the Fracture module's ``FractureParams.growth_law``, every other fracture parameter at
 its default; reasons and sources in ``sph.physics.fracture.damage``.  It was added after results
 files had been committed, all made with "cbrt": see ``ADDED_KEYS``),
+``remnant_seed`` ("largest": the bound aggregate is grown from both of the paper's seeds, the
+largest intact fragment and the potential minimum, and the heavier is the remnant; "fragment": the
+fragment whenever it has 10 particles, the rule of results files written before, see
+``EARLIER_DEFAULTS``; ``sph.analysis.aggregates``, where the reason is measured),
 ``density_floor`` (1e-3: a particle's density is held at 1e-3 of its material's rho0,
 ``sph.core.integrate.Integrator``; without it one impactor particle thinned out in the debris of a
 3 m head-on impact dragged the step to 1e-7 s and the run stalled; runs in which no particle
@@ -69,12 +73,12 @@ IMPACT_SOLVER = SolverOptions(solid=True, skip_isolated=True, density_floor=1e-3
 #: impact-run keys that are not integrator options: artificial-stress eps (None = off), von Mises
 #: yielding, the bound-aggregate analysis
 IMPACT_ONLY = {"artificial_stress": None, "plastic": True, "gravity_analysis": True, "rho_limit": 0.9,
-               "clamp_negative_energy": True, "growth_law": FractureParams.growth_law}
+               "clamp_negative_energy": True, "growth_law": FractureParams.growth_law, "remnant_seed": "largest"}
 #: solver keys whose impact default changed after results files had been committed, with the value
 #: those files were made with.  A campaign's fingerprint (``sph.runs.campaign``) names the keys whose
 #: effective value differs from it, so runs of the two rules never share a runs directory; a
 #: campaign file that sets the earlier value resumes its earlier runs.
-EARLIER_DEFAULTS = {"rho_limit": 0.0, "clamp_negative_energy": False}
+EARLIER_DEFAULTS = {"rho_limit": 0.0, "clamp_negative_energy": False, "remnant_seed": "fragment"}
 #: solver keys added after results files had been committed, whose default is what those files were
 #: made with: a campaign's fingerprint leaves such a key out when it has its default value, so a
 #: campaign file that sets it to the default keeps the fingerprint of one that does not
@@ -243,7 +247,8 @@ def simulate(spec: ImpactSpec, *, snapshots=None, snapshot_every: int = 0, progr
         snap()
     if final_snapshot is not None:
         sim.write_snapshot(Path(final_snapshot), attrs=scene_attrs)
-    out = analyse(p, scene.target_mass, v0, select=target, target=target, gravity=bool(sopt["gravity_analysis"]))
+    out = analyse(p, scene.target_mass, v0, select=target, target=target, gravity=bool(sopt["gravity_analysis"]),
+                  seed=sopt["remnant_seed"])
     return {
         "target_mass": float(scene.target_mass),
         "impactor_radius": float(scene.impactor_radius),

@@ -253,12 +253,18 @@ class ImpactSpec:
 
 def check_options(options) -> None:
     """The options checked before any work (the others are checked when the run is built):
-    ``growth_law`` (``sph.physics.fracture.damage.FractureParams``)."""
+    ``growth_law`` (``sph.physics.fracture.damage.FractureParams``) and ``remnant_seed``
+    (``sph.analysis.aggregates.SEED_RULES``)."""
     opts = dict(options or ())
     if "growth_law" in opts:
         from sph.physics.fracture.damage import FractureParams
 
         FractureParams(growth_law=opts["growth_law"])
+    if "remnant_seed" in opts:
+        from sph.analysis.aggregates import SEED_RULES
+
+        if opts["remnant_seed"] not in SEED_RULES:
+            raise ValueError(f"remnant_seed={opts['remnant_seed']!r} is not allowed; use one of {', '.join(SEED_RULES)}")
 
 
 def _is_int(x) -> bool:
