@@ -11,6 +11,16 @@ files of both campaigns and writes ``benchmarks/results/seed_rule_300m.md``: per
 (Q, f) and Q_D* by the paper's rule (three runs with f in 0.3-0.7 bracketing 0.5,
 ``qdstar.parabola.select_runs``, then ``qdstar.parabola.fit_threshold``) under each rule, beside
 Table III's (``qdstar.published_law``).  No SPH is run.
+
+    python -m benchmarks.seed_rule --end-states WORKDIR     # ~10 min on one core
+
+reruns the two 0-deg runs on either side of the earlier rule's jump (their committed specs:
+bit-identical records), keeps their end states in WORKDIR, and writes
+``benchmarks/results/seed_rule_300m_nbody.json``: f of each end state under both seed rules,
+KE/|PE| of the default rule's aggregate about its centre of mass (< 1: bound as a whole; the
+per-unit test admits up to 2, since each unit's potential counts every pair from both ends), and
+the largest body after one day of N-body reaccumulation (``sph.runs.handoff``, default
+settings).  The page quotes it when present.
 """
 from __future__ import annotations
 
@@ -28,6 +38,10 @@ RULES = {
 }
 RADIUS = 3.0e4          # cm: the 300 m groups
 OUT = ROOT / "benchmarks" / "results" / "seed_rule_300m.md"
+NBODY = ROOT / "benchmarks" / "results" / "seed_rule_300m_nbody.json"
+#: the earlier rule's jump at 300 m, 0 deg: f = 0.82 and 0.41 for these impactor masses (g)
+JUMP_RUNS = ("basalt-basalt_v300000_R30000_a0_mp9269049371.09_N5000_s1",
+             "basalt-basalt_v300000_R30000_a0_mp9333540486.56_N5000_s1")
 
 
 def load(runs_dir: Path) -> dict:
@@ -78,7 +92,93 @@ def table(by_rule: dict) -> list[str]:
     return lines
 
 
-def main() -> int:
+def end_states(workdir: Path) -> list[dict]:
+    """Rerun JUMP_RUNS with their end states kept, analyse them under both rules and follow them
+    with one day of N-body reaccumulation (module docstring)."""
+    import json
+    from dataclasses import replace
+
+    import numpy as np
+    import xarray as xr
+
+    from sph.analysis import aggregates as agg_mod
+    from sph.analysis.outcome import analyse_full
+    from sph.physics.fracture.overburden import G_CGS
+    from sph.runs.campaign import load_campaign
+    from sph.runs.handoff import HANDOFF_FILE, ReaccumulateOption, impact_with_reaccumulation
+
+    base = load_campaign(ROOT / "examples" / "reproduction_basalt_3kms.toml")
+    rows = []
+    for run_id in JUMP_RUNS:
+        from sph.runs.campaign import read_run_file
+
+        rec0, _ = read_run_file(RULES["fragment"] / f"{run_id}.nc")
+        group = next(g for g in base.groups if g.target_radius == rec0["target_radius"] and g.angle == rec0["angle"])
+        spec = replace(group, impactor_mass=float(rec0["impactor_mass"]),
+                       options=tuple(sorted({**dict(group.options), "threads": 1}.items())))
+        assert spec.run_id == run_id, (spec.run_id, run_id)
+        rec, _ = impact_with_reaccumulation(spec, ReaccumulateOption(time=86400.0), workdir / run_id)
+        d = xr.open_dataset(workdir / run_id / HANDOFF_FILE)
+        st = {k: d[k].values for k in ("x", "v", "m", "h", "damage", "body")}
+        tg = st["body"] == 0
+        m_t = float(rec["target_mass"])
+        row = {"run_id": run_id, "Q": float(rec["Q"]), "f_record": float(rec["largest_remnant_mass"]) / m_t,
+               "f_committed": float(rec0["largest_remnant_mass"]) / m_t,
+               "f_nbody_1day": float(rec["largest_remnant_mass_reaccumulated"]) / m_t,
+               "bound_to_it_nbody_1day": float(rec["largest_remnant_bound_mass_reaccumulated"]) / m_t,
+               "second_body_nbody_1day": float(rec["second_largest_mass_reaccumulated"]) / m_t}
+        for rule in ("fragment", "largest"):
+            full = analyse_full(st, m_t, np.zeros(3), select=tg, target=tg, seed=rule)
+            a, fr = full["aggregate"], full["fragments"]
+            row[f"f_{rule}"] = full["largest_remnant_fraction"]
+            row[f"seed_{rule}"] = a.seed
+        # KE/|PE| of the default rule's aggregate, its units about their centre of mass
+        pf = fr["particle_fragment"].values
+        unit, umass, upos, uvel, usoft, nu = agg_mod.unit_table(st["x"], st["v"], st["m"], st["h"], pf,
+                                                                int(fr.sizes["fragment"]))
+        mem = np.zeros(nu, bool)
+        mem[unit[a.members]] = True
+        phi = agg_mod._member_potential(mem, upos, umass, usoft, G_CGS, "auto", 0.5)
+        mm = umass[mem]
+        vc = (mm[:, None] * uvel[mem]).sum(0) / mm.sum()
+        ke = 0.5 * float((mm * ((uvel[mem] - vc) ** 2).sum(1)).sum())
+        row["ke_over_pe_largest"] = ke / abs(0.5 * float((mm * phi[mem]).sum()))
+        row["largest_intact_fragment"] = float(rec["largest_intact_fragment_mass"]) / m_t
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    _atomic(NBODY, json.dumps(rows, indent=1) + "\n")
+    return rows
+
+
+def nbody_lines() -> list[str]:
+    import json
+
+    if not NBODY.is_file():
+        return []
+    rows = json.loads(NBODY.read_text())
+    out = ["", "## The end states at the jump, under both rules and after one day of N-body", "",
+           "`python -m benchmarks.seed_rule --end-states WORKDIR` (`benchmarks/results/seed_rule_300m_nbody.json`): "
+           "the two 0-deg runs on either side of the earlier rule's jump, rerun from their committed specs.", "",
+           "| Q (erg/g) | f committed / rerun | f, rule fragment | f, rule largest | KE/abs(PE) of that aggregate | "
+           "largest intact fragment | N-body 1 day: largest body | bound to it | second body |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['Q']:.4g} | {r['f_committed']:.4f} / {r['f_record']:.4f} | {r['f_fragment']:.4f} "
+                   f"({r['seed_fragment']}) | {r['f_largest']:.4f} ({r['seed_largest']}) | "
+                   f"{r['ke_over_pe_largest']:.2f} | {r['largest_intact_fragment']:.3f} | {r['f_nbody_1day']:.3f} | "
+                   f"{r['bound_to_it_nbody_1day']:.3f} | {r['second_body_nbody_1day']:.3f} |")
+    return out
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m benchmarks.seed_rule", description=__doc__.split("\n")[0])
+    p.add_argument("--end-states", metavar="WORKDIR", default=None,
+                   help="rerun the two runs at the jump, keep their end states in WORKDIR, write the N-body JSON")
+    a = p.parse_args(argv)
+    if a.end_states:
+        end_states(Path(a.end_states))
     by_rule = {rule: load(path) for rule, path in RULES.items()}
     head = [
         "# The bound aggregate's seed rule: the 300 m groups of the basalt 3 km/s reproduction",
@@ -90,7 +190,7 @@ def main() -> int:
         "f = M_lr/M_t; Q_D* by the paper's rule over all runs of a group.",
         "",
     ]
-    _atomic(OUT, "\n".join(head + table(by_rule)) + "\n")
+    _atomic(OUT, "\n".join(head + table(by_rule) + nbody_lines()) + "\n")
     print(f"wrote {OUT.relative_to(ROOT)}")
     return 0
 

@@ -30,8 +30,14 @@ Iteration (the "well-known iterative procedure" of Sect. 3.3)
     fragment was a 25-particle chip (6e-4 M_t) on the far side, moving at 1.8 m/s against an
     escape speed of 1.2 m/s; seeded there the aggregate was the fast rim around it, 0.045 M_t,
     while seeded at the potential minimum the same end state holds a bound remnant of 0.60 M_t
-    (20,000 particles: 0.62).  The rule made f jump with the seed fragment's place, not with the
-    physics (``benchmarks/results/resolution_study.md``).
+    (20,000 particles: 0.62), and one day of N-body reaccumulation of it leaves a largest body of
+    0.59 (``benchmarks/results/resolution_study.md``).  The rule made f jump with the seed
+    fragment's place, not with the physics.  What neither seed mends: where the debris is barely
+    bound as a whole the criterion is not the reaccumulated outcome.  At 300 m (5000 particles,
+    3 km/s, head-on, Q = 1.37e6 erg/g) both seeds give 0.82, the aggregate's KE/|PE| about its
+    centre of mass is 0.85, and a day of N-body leaves 0.43 with a second body of 0.33 that is
+    not bound to it (``benchmarks/results/seed_rule_300m.md``): the per-unit test counts each
+    pair's potential from both ends, so it admits clouds with KE up to 2 |PE|.
     Taking the candidates over all material makes a
     projectile heavier than the target the seed whenever it outweighs the target's largest
     piece: in grazing gravity-regime runs with m_p ~ 2 M_t (100 km, 75 deg at 3 km/s) the
