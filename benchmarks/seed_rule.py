@@ -68,12 +68,23 @@ def _qd(runs):
     return fit, how
 
 
+def _crossing(runs) -> str:
+    """The bracket of f = 0.5: the largest Q with f > 0.5 and the smallest with f < 0.5."""
+    above = [r for r in runs if r["f"] > 0.5]
+    below = [r for r in runs if r["f"] < 0.5]
+    if not above or not below:
+        return "-"
+    a = max(above, key=lambda r: r["Q"])
+    b = min(below, key=lambda r: r["Q"])
+    return f"{a['Q']:.4g} (f {a['f']:.3f}) and {b['Q']:.4g} (f {b['f']:.3f}), {100 * (b['Q'] / a['Q'] - 1):.1f} % apart"
+
+
 def table(by_rule: dict) -> list[str]:
     from qdstar import published_law
 
     q_paper = float(published_law("basalt", 3e5).qdstar(RADIUS))
-    lines = ["| angle (deg) | rule | runs: Q (erg/g) -> f | Q_D* (erg/g) | Q_D* / Table III |",
-             "|---|---|---|---|---|"]
+    lines = ["| angle (deg) | rule | runs: Q (erg/g) -> f | Q_D* (erg/g) | Q_D* / Table III | f crosses 0.5 between |",
+             "|---|---|---|---|---|---|"]
     ratios = []
     for angle in sorted(set().union(*[g.keys() for g in by_rule.values()])):
         qd = {}
@@ -84,9 +95,14 @@ def table(by_rule: dict) -> list[str]:
             pts = ", ".join(f"{r['Q']:.3g} -> {r['f']:.3f}" for r in runs) or "none yet"
             val = f"{fit.q_dstar:.3g} +- {fit.q_dstar_model_sigma:.2g}" if fit is not None else f"- ({how})"
             rel = f"{fit.q_dstar / q_paper:.2f}" if fit is not None else "-"
-            lines.append(f"| {angle:g} | {rule} | {pts} | {val} | {rel} |")
+            lines.append(f"| {angle:g} | {rule} | {pts} | {val} | {rel} | {_crossing(runs)} |")
         ratios.append((angle, qd["largest"] / qd["fragment"] if qd.get("fragment") else math.nan))
     lines += ["", f"Table III (basalt, 3 km/s) at 300 m: Q_D* = {q_paper:.3g} erg/g.", "",
+              "Reading: where the last column's bracket is narrow (0 deg) f jumps across 0.5 under both rules; "
+              "the driver bisects such a jump and takes its position as Q_D* (the campaign's "
+              "`data/reproduction/seed_rule_300m/results_qdstar.nc`; the earlier campaign's 0-deg group predates "
+              "that rule and is not converged).  The paper's parabola rule, used here, finds no window bracket there.",
+              "",
               "Q_D*(largest) / Q_D*(fragment): " + ", ".join(
                   f"{a:g} deg {r:.2f}" if math.isfinite(r) else f"{a:g} deg -" for a, r in ratios) + "."]
     return lines
