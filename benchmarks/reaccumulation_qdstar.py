@@ -1,7 +1,7 @@
 """Largest remnant near Q_D* before and after N-body reaccumulation, and how far Q_D* moves.
 
     python -m benchmarks.reaccumulation_qdstar [--radii 1km 10km 100km] [--ratios 0.5 0.7 1 1.4 2]
-        [--n-target 5000] [--time 1day] [--extend 10day] [--report-only]
+        [--n-target 5000] [--time 1day] [--extend 10day] [--report-only] [--tag NAME]
 
 Basalt targets at 3 km/s and 45 deg, impacts at Q = x Q_D* with Q_D* from the committed campaign
 at the same resolution (data/reproduction/basalt_3kms/results_45deg_qdstar.nc: 5,000 target
@@ -44,6 +44,16 @@ MATERIAL, VELOCITY, ANGLE = "basalt", 3e5, 45.0
 #: times (s) at which f after reaccumulation is read from the N-body trace
 CHECK_TIMES = (3600.0, 3 * 3600.0, 6 * 3600.0, 12 * 3600.0, 86400.0, 2 * 86400.0, 3 * 86400.0, 5 * 86400.0,
                10 * 86400.0)
+
+
+def _use_tag(tag: str) -> None:
+    """Point the work directories, the JSON, the page and the figure at the study ``tag``."""
+    global WORK, OUT, SUMMARY, FIGURE
+    if not tag.replace("_", "").replace("-", "").isalnum():
+        raise SystemExit(f"--tag={tag!r} is not allowed; use letters, digits, '-' and '_'")
+    stem = f"reaccumulation_qdstar_{tag}"
+    WORK, OUT = HERE / "output" / stem, HERE / "output" / f"{stem}.json"
+    SUMMARY, FIGURE = HERE / "results" / f"{stem}.md", HERE / "results" / f"{stem}.png"
 
 
 def committed_qdstar(radius: float) -> float:
@@ -224,7 +234,7 @@ def write_report(rep: dict) -> None:
     tab = size_table(rep)
     L = ["# Largest remnant near Q_D* before and after N-body reaccumulation", "",
          "Commands, in this order (each skips the runs the saved report has to the requested time, and "
-         "continues the others from their files; all under `nice -n 10`):", ""]
+         "continues the others from their files; run at low priority beside other jobs):", ""]
     L += [f"    {c}" for c in rep.get("commands", [])]
     L += ["", f"Basalt targets, 3 km/s, 45 deg, {rep.get('n_target', 5000)} target particles requested (seed 0); "
          "Q = x Q_D* with Q_D* of the committed 45-deg campaign at the same resolution "
@@ -265,7 +275,7 @@ def write_report(rep: dict) -> None:
                 L.append(f"| {label} | {_fmt(c[key], '.4g')} | "
                          f"{_fmt(c[key] / before if math.isfinite(before) and math.isfinite(c[key]) else math.nan, '.3f')} |")
         L.append("")
-    L += ["![f against Q/Q_D* before and after reaccumulation, and f against time](reaccumulation_qdstar.png)", ""]
+    L += [f"![f against Q/Q_D* before and after reaccumulation, and f against time]({FIGURE.name})", ""]
     L += findings(tab)
     write_text(SUMMARY, "\n".join(L) + "\n")
     n = len(tab)
@@ -313,7 +323,12 @@ def main(argv=None) -> int:
     ap.add_argument("--extend", default="10day", help="continue each N-body phase to this time (convergence)")
     ap.add_argument("--report-only", action="store_true", help="rebuild the report from the saved JSON")
     ap.add_argument("--no-report", action="store_true", help="run only (no markdown, no figure)")
+    ap.add_argument("--tag", default=None,
+                    help="a separate study: its work directories, JSON, page and figure are named "
+                         "reaccumulation_qdstar_TAG (default: the committed study's)")
     args = ap.parse_args(argv)
+    if args.tag:
+        _use_tag(args.tag)
     rep = json.loads(OUT.read_text()) if OUT.exists() else {"runs": {}}
     if not args.report_only:
         import sys
@@ -336,6 +351,8 @@ def main(argv=None) -> int:
                 rep["times"] = times
                 write_text(OUT, json.dumps(rep, indent=1, default=str))
     if not args.no_report:
+        if not rep["runs"]:
+            raise SystemExit(f"{OUT} holds no runs: run the study first (without --report-only)")
         write_report(rep)
     return 0
 
