@@ -20,6 +20,8 @@ CAMPAIGNS = {  # data folder -> the campaign file that wrote it
     "seed2_45deg": "reproduction_seed2_45deg.toml",
     "seed3_45deg": "reproduction_seed3_45deg.toml",
     "resolution_study": "resolution_study_5k_10k.toml",
+    "seed_rule_300m": "reproduction_seed_rule_300m.toml",
+    "paper_resolution": "paper_resolution_basalt.toml",
 }
 
 
