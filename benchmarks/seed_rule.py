@@ -2,12 +2,14 @@
 
 Run:  python -m benchmarks.seed_rule
 
-The 300 m groups of the basalt 3 km/s reproduction (5000 target particles, five angles) were made
-with the earlier rule (``remnant_seed = "fragment"``: the largest intact fragment whenever it has
-10 particles, ``examples/reproduction_basalt_3kms.toml``) and redone with the current one
-(``"largest"``: both of the paper's seeds, the heavier aggregate kept,
-``examples/reproduction_seed_rule_300m.toml``); every other setting is the same.  Reads the run
-files of both campaigns and writes ``benchmarks/results/seed_rule_300m.md``: per angle, every run
+The 300 m groups of the 5000-particle reproduction were made with the earlier rule
+(``remnant_seed = "fragment"``: the largest intact fragment whenever it has 10 particles) and
+redone with the current one (``"largest"``: both of the paper's seeds, the heavier aggregate
+kept); every other setting is the same.  The sets (:data:`SETS`): basalt 3 km/s at five angles
+(``examples/reproduction_basalt_3kms.toml`` against ``examples/reproduction_seed_rule_300m.toml``),
+basalt 5 km/s and ice 3 km/s at 45 deg (``examples/reproduction_basalt_5kms_45deg.toml`` and
+``examples/reproduction_ice_3kms_45deg.toml`` against ``examples/reproduction_seed_rule_300m_*.toml``).
+Reads the run files and writes ``benchmarks/results/seed_rule_300m.md``: per group, every run
 (Q, f) and Q_D* by the paper's rule (three runs with f in 0.3-0.7 bracketing 0.5,
 ``qdstar.parabola.select_runs``, then ``qdstar.parabola.fit_threshold``) under each rule, beside
 Table III's (``qdstar.published_law``).  No SPH is run.
@@ -32,10 +34,12 @@ from qdstar.atomic import write_text as _atomic
 from benchmarks.resolution_study import qdstar_of
 
 ROOT = Path(__file__).resolve().parent.parent
-RULES = {
-    "fragment": ROOT / "data" / "reproduction" / "basalt_3kms" / "runs",
-    "largest": ROOT / "data" / "reproduction" / "seed_rule_300m" / "runs",
-}
+REDONE = ROOT / "data" / "reproduction" / "seed_rule_300m" / "runs"
+#: (material, speed cm/s, the earlier rule's runs directory); the current rule's are all in REDONE
+SETS = (("basalt", 3.0e5, ROOT / "data" / "reproduction" / "basalt_3kms" / "runs"),
+        ("basalt", 5.0e5, ROOT / "data" / "reproduction" / "basalt_5kms" / "runs"),
+        ("ice", 3.0e5, ROOT / "data" / "reproduction" / "ice_3kms" / "runs"))
+RULES = {"fragment": SETS[0][2], "largest": REDONE}      # the basalt 3 km/s pair (end states below)
 RADIUS = 3.0e4          # cm: the 300 m groups
 OUT = ROOT / "benchmarks" / "results" / "seed_rule_300m.md"
 NBODY = ROOT / "benchmarks" / "results" / "seed_rule_300m_nbody.json"
@@ -44,15 +48,16 @@ JUMP_RUNS = ("basalt-basalt_v300000_R30000_a0_mp9269049371.09_N5000_s1",
              "basalt-basalt_v300000_R30000_a0_mp9333540486.56_N5000_s1")
 
 
-def load(runs_dir: Path) -> dict:
-    """{angle: [record, ...]} of the 300 m, 3 km/s basalt runs in runs_dir (f = M_lr/M_t added)."""
+def load(runs_dir: Path, material: str = "basalt", speed: float = 3.0e5) -> dict:
+    """{angle: [record, ...]} of the 300 m runs of ``material`` at ``speed`` (cm/s) in runs_dir
+    (f = M_lr/M_t added)."""
     from sph.runs.campaign import read_run_file
 
     groups: dict = {}
     for path in sorted(runs_dir.glob("*.nc")):
         rec, _ = read_run_file(path)
-        if rec["material"] != "basalt" or abs(rec["target_radius"] - RADIUS) > 1e-6 * RADIUS \
-                or abs(rec["velocity"] - 3e5) > 1.0:
+        if rec["material"] != material or abs(rec["target_radius"] - RADIUS) > 1e-6 * RADIUS \
+                or abs(rec["velocity"] - speed) > 1.0:
             continue
         rec["f"] = rec["largest_remnant_mass"] / rec["target_mass"]
         groups.setdefault(float(rec["angle"]), []).append(rec)
@@ -79,10 +84,10 @@ def _crossing(runs) -> str:
     return f"{a['Q']:.4g} (f {a['f']:.3f}) and {b['Q']:.4g} (f {b['f']:.3f}), {100 * (b['Q'] / a['Q'] - 1):.1f} % apart"
 
 
-def table(by_rule: dict) -> list[str]:
+def table(by_rule: dict, material: str = "basalt", speed: float = 3.0e5) -> list[str]:
     from qdstar import published_law
 
-    q_paper = float(published_law("basalt", 3e5).qdstar(RADIUS))
+    q_paper = float(published_law(material, speed).qdstar(RADIUS))
     lines = ["| angle (deg) | rule | runs: Q (erg/g) -> f | Q_D* (erg/g) | Q_D* / Table III | f crosses 0.5 between |",
              "|---|---|---|---|---|---|"]
     ratios = []
@@ -97,12 +102,7 @@ def table(by_rule: dict) -> list[str]:
             rel = f"{fit.q_dstar / q_paper:.2f}" if fit is not None else "-"
             lines.append(f"| {angle:g} | {rule} | {pts} | {val} | {rel} | {_crossing(runs)} |")
         ratios.append((angle, qd["largest"] / qd["fragment"] if qd.get("fragment") else math.nan))
-    lines += ["", f"Table III (basalt, 3 km/s) at 300 m: Q_D* = {q_paper:.3g} erg/g.", "",
-              "Reading: where the last column's bracket is narrow (0 deg) f jumps across 0.5 under both rules; "
-              "the driver bisects such a jump and takes its position as Q_D* (the campaign's "
-              "`data/reproduction/seed_rule_300m/results_qdstar.nc`; the earlier campaign's 0-deg group predates "
-              "that rule and is not converged).  The paper's parabola rule, used here, finds no window bracket there.",
-              "",
+    lines += ["", f"Table III ({material}, {speed / 1e5:g} km/s) at 300 m: Q_D* = {q_paper:.3g} erg/g.", "",
               "Q_D*(largest) / Q_D*(fragment): " + ", ".join(
                   f"{a:g} deg {r:.2f}" if math.isfinite(r) else f"{a:g} deg -" for a, r in ratios) + "."]
     return lines
@@ -195,18 +195,27 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     if a.end_states:
         end_states(Path(a.end_states))
-    by_rule = {rule: load(path) for rule, path in RULES.items()}
+    body = []
+    for material, speed, earlier in SETS:
+        by_rule = {"fragment": load(earlier, material, speed), "largest": load(REDONE, material, speed)}
+        body += [f"## {material}, {speed / 1e5:g} km/s", ""] + table(by_rule, material, speed) + [""]
     head = [
-        "# The bound aggregate's seed rule: the 300 m groups of the basalt 3 km/s reproduction",
+        "# The bound aggregate's seed rule: the 300 m groups of the 5000-particle reproduction",
         "",
-        "Generated by `python -m benchmarks.seed_rule` from the run files of "
-        "`examples/reproduction_basalt_3kms.toml` (rule `fragment`, the earlier one) and "
-        "`examples/reproduction_seed_rule_300m.toml` (rule `largest`, the current default); "
-        "5000 target particles, the same settings otherwise (sph.analysis.aggregates, docs/method.md#analysis).  "
+        "Generated by `python -m benchmarks.seed_rule` from the run files of the reproduction campaigns "
+        "(`examples/reproduction_basalt_3kms.toml`, `..._basalt_5kms_45deg.toml`, `..._ice_3kms_45deg.toml`: "
+        "rule `fragment`, the earlier one) and of `examples/reproduction_seed_rule_300m*.toml` (rule `largest`, "
+        "the current default); 5000 target particles, the same settings otherwise "
+        "(sph.analysis.aggregates, docs/method.md#analysis).  "
         "f = M_lr/M_t; Q_D* by the paper's rule over all runs of a group.",
         "",
+        "Reading: where the last column's bracket is narrow (basalt 3 km/s, 0 deg) f jumps across 0.5 under "
+        "both rules; the driver bisects such a jump and takes its position as Q_D* (the campaign's "
+        "`data/reproduction/seed_rule_300m/results_qdstar.nc`; the earlier campaign's 0-deg group predates "
+        "that rule and is not converged).  The paper's parabola rule, used here, finds no window bracket there.",
+        "",
     ]
-    _atomic(OUT, "\n".join(head + table(by_rule) + nbody_lines()) + "\n")
+    _atomic(OUT, "\n".join(head + body + nbody_lines()) + "\n")
     print(f"wrote {OUT.relative_to(ROOT)}")
     return 0
 
