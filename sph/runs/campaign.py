@@ -1376,9 +1376,13 @@ def _load_existing(runs_dir: Path, fingerprint: str) -> dict[str, dict]:
         except (ValueError, OSError) as e:
             raise ValueError(f"run file {str(p)!r} is unreadable ({e}); delete it to redo that run") from None
         if attrs.get("campaign_fingerprint") != fingerprint:
+            from sph.runs.solver import EARLIER_DEFAULTS
+
+            earlier = ", ".join(f"{k} = {json.dumps(v)}" for k, v in EARLIER_DEFAULTS.items())
             raise ValueError(
                 f"run file {str(p)!r} was made with other runner/scene/end-rule settings "
                 f"(fingerprint {attrs.get('campaign_fingerprint')!r} != {fingerprint!r}); "
-                f"use another runs directory")
+                f"use another runs directory, or, for runs made before solver defaults changed, "
+                f"set their earlier values in [scene] ({earlier})")
         out[rec["run_id"]] = rec
     return out
