@@ -39,7 +39,6 @@ REDONE = ROOT / "data" / "reproduction" / "seed_rule_300m" / "runs"
 SETS = (("basalt", 3.0e5, ROOT / "data" / "reproduction" / "basalt_3kms" / "runs"),
         ("basalt", 5.0e5, ROOT / "data" / "reproduction" / "basalt_5kms" / "runs"),
         ("ice", 3.0e5, ROOT / "data" / "reproduction" / "ice_3kms" / "runs"))
-RULES = {"fragment": SETS[0][2], "largest": REDONE}      # the basalt 3 km/s pair (end states below)
 RADIUS = 3.0e4          # cm: the 300 m groups
 OUT = ROOT / "benchmarks" / "results" / "seed_rule_300m.md"
 NBODY = ROOT / "benchmarks" / "results" / "seed_rule_300m_nbody.json"
@@ -120,15 +119,13 @@ def end_states(workdir: Path) -> list[dict]:
     from sph.analysis import aggregates as agg_mod
     from sph.analysis.outcome import analyse_full
     from sph.physics.fracture.overburden import G_CGS
-    from sph.runs.campaign import load_campaign
+    from sph.runs.campaign import load_campaign, read_run_file
     from sph.runs.handoff import HANDOFF_FILE, ReaccumulateOption, impact_with_reaccumulation
 
     base = load_campaign(ROOT / "examples" / "reproduction_basalt_3kms.toml")
     rows = []
     for run_id in JUMP_RUNS:
-        from sph.runs.campaign import read_run_file
-
-        rec0, _ = read_run_file(RULES["fragment"] / f"{run_id}.nc")
+        rec0, _ = read_run_file(SETS[0][2] / f"{run_id}.nc")   # the earlier rule's basalt 3 km/s run
         group = next(g for g in base.groups if g.target_radius == rec0["target_radius"] and g.angle == rec0["angle"])
         spec = replace(group, impactor_mass=float(rec0["impactor_mass"]),
                        options=tuple(sorted({**dict(group.options), "threads": 1}.items())))
@@ -145,9 +142,9 @@ def end_states(workdir: Path) -> list[dict]:
                "second_body_nbody_1day": float(rec["second_largest_mass_reaccumulated"]) / m_t}
         for rule in ("fragment", "largest"):
             full = analyse_full(st, m_t, np.zeros(3), select=tg, target=tg, seed=rule)
-            a, fr = full["aggregate"], full["fragments"]
             row[f"f_{rule}"] = full["largest_remnant_fraction"]
-            row[f"seed_{rule}"] = a.seed
+            row[f"seed_{rule}"] = full["aggregate"].seed
+        a, fr = full["aggregate"], full["fragments"]             # the default rule's ("largest")
         # KE/|PE| of the default rule's aggregate, its units about their centre of mass
         pf = fr["particle_fragment"].values
         unit, umass, upos, uvel, usoft, nu = agg_mod.unit_table(st["x"], st["v"], st["m"], st["h"], pf,

@@ -282,10 +282,12 @@ def _remnant_seed(args):
     """The --remnant-seed value checked (None: the solver's default)."""
     if args.remnant_seed is None:
         return None
-    from sph.analysis.aggregates import SEED_RULES
+    from sph.runs.spec import check_options
 
-    if args.remnant_seed not in SEED_RULES:
-        raise ValueError(f"--remnant-seed={args.remnant_seed!r} is not allowed; use one of {', '.join(SEED_RULES)}")
+    try:
+        check_options((("remnant_seed", args.remnant_seed),))
+    except ValueError as e:
+        raise ValueError(f"--{e}".replace("--remnant_seed=", "--remnant-seed=", 1)) from None
     return args.remnant_seed
 
 
