@@ -17,6 +17,9 @@ projectile rule, default solver options and end rule):
   av_low     artificial viscosity alpha = 0.5, beta = 1.0 (default 1, 2)
   late_end   end of run no earlier than 8 crossing times (EndRule.t_min_crossings = 8; default 2)
   proj400    400 projectile particles (the rule gives ~95 at 5000 target particles)
+  shattered  a pre-shattered target (scene option shattered = true, ``sph.setup.impact``): D = 1 from
+             the start, no shear or tensile strength; it asks whether fracture sets the speed
+             dependence at all, or the hydrodynamic coupling alone
 
 Every run is appended at once to ``benchmarks/results/sph_speed_ablation.json`` (atomic); a rerun
 skips what is there.  The summary ``benchmarks/results/sph_speed_ablation.md`` is rewritten after
@@ -46,6 +49,7 @@ VARIANTS = {
     "av_low": ({"alpha": 0.5, "beta": 1.0}, {}, None),
     "late_end": ({}, {"t_min_crossings": 8.0}, None),
     "proj400": ({}, {}, 400),
+    "shattered": ({"shattered": True}, {}, None),
 }
 SPEEDS = (3.0e5, 5.0e5)  # cm/s
 

@@ -5,6 +5,7 @@
                [--reaccumulate 1day]       then the N-body phase (sph.runs.handoff), both outcomes
                [--growth-law linear]       the damage growth law (sph.physics.fracture.damage; also qdstar)
                [--remnant-seed fragment]   the bound aggregate's seed rule (sph.analysis.aggregates; also qdstar)
+               [--shattered]               a pre-shattered target, D = 1 from the start (sph.setup.impact; also qdstar)
     sph qdstar --material basalt --velocity 3km/s --radius 3m --angle 45 --n-target 5000 -o qd.nc
     sph campaign examples/campaign_demo.toml -o results.nc [--scheduler tcp://host:8786] [--dry-run]
     sph reaccumulate RUN_OR_SNAPSHOT -o out.nc --time 1day            the N-body phase of a finished run
@@ -264,6 +265,9 @@ def _scene_args(p):
                    help="seed of the bound-aggregate search: largest (the default: grown from the largest intact "
                         "fragment and from the potential minimum, the heavier kept) or fragment (the fragment "
                         "whenever it has 10 particles: the rule of earlier results files); sph.analysis.aggregates")
+    p.add_argument("--shattered", action="store_true",
+                   help="the target starts fully damaged (D = 1, every flaw active): cohesionless rubble with no "
+                        "shear or tensile strength; sph.setup.impact")
 
 
 def _growth_law(args):
@@ -311,7 +315,8 @@ def _base_spec(args, impactor_mass=None):
     R = parse_quantity(args.radius, "length", "radius")
     threads = _threads(args)
     options = (("threads", threads),) if threads is not None and args.synthetic is None else ()
-    for key, value in (("growth_law", _growth_law(args)), ("remnant_seed", _remnant_seed(args))):
+    for key, value in (("growth_law", _growth_law(args)), ("remnant_seed", _remnant_seed(args)),
+                       ("shattered", True if args.shattered else None)):
         if value is not None:
             options = tuple(sorted(options + ((key, value),)))
     if impactor_mass is None:
@@ -464,7 +469,7 @@ def _qdstar(args) -> int:
     # (the integrator itself still takes 1 below SERIAL_BELOW particles unless --threads forces N)
     threads = args.threads if args.threads is not None else (os.cpu_count() or 1)
     # the options that change the outcome enter the fingerprint of the run files (sph.runs.campaign)
-    scene = {k: v for k, v in base.options if k in ("growth_law", "remnant_seed")}
+    scene = {k: v for k, v in base.options if k in ("growth_law", "remnant_seed", "shattered")}
     camp = Campaign(name="qdstar", mode="qdstar", groups=[base], driver=driver, runner=runner_cfg,
                     end_rule=base.end_rule, cluster={"threads_per_worker": threads}, scene=scene)
     out = run_campaign(camp, args.output, runs_dir=args.runs_dir, executor="serial", progress=not _quiet(args),

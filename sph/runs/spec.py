@@ -253,8 +253,9 @@ class ImpactSpec:
 
 def check_options(options) -> None:
     """The options checked before any work (the others are checked when the run is built):
-    ``growth_law`` (``sph.physics.fracture.damage.FractureParams``) and ``remnant_seed``
-    (``sph.analysis.aggregates.SEED_RULES``)."""
+    ``growth_law`` (``sph.physics.fracture.damage.FractureParams``), ``remnant_seed``
+    (``sph.analysis.aggregates.SEED_RULES``) and ``shattered`` (true or false,
+    ``sph.setup.impact.build_impact``)."""
     opts = dict(options or ())
     if "growth_law" in opts:
         from sph.physics.fracture.damage import FractureParams
@@ -265,6 +266,8 @@ def check_options(options) -> None:
 
         if opts["remnant_seed"] not in SEED_RULES:
             raise ValueError(f"remnant_seed={opts['remnant_seed']!r} is not allowed; use one of {', '.join(SEED_RULES)}")
+    if "shattered" in opts and not isinstance(opts["shattered"], bool):
+        raise ValueError(f"shattered={opts['shattered']!r} is not allowed; use true or false")
 
 
 def _is_int(x) -> bool:

@@ -27,7 +27,13 @@ Geometry and conventions
 * Q = m_p v^2 / (2 M_t) with M_t = 4/3 pi R_t^3 rho0 (exact: particle masses add up to it).
 * Smoothing length h = ``h_factor`` * dx per body, dx = (V/N)^(1/3) the body's volume spacing;
   the default 1.2 puts 4/3 pi (2.4)^3 = 58 particles in the kernel support 2h.
-* Initial state: rho = rho0 of the body's material, u = 0, stress-free, undamaged.
+* Initial state: rho = rho0 of the body's material, u = 0, stress-free, undamaged.  With
+  ``shattered=True`` the target starts fully damaged instead (D = 1, every flaw active, so the
+  cap D <= n_a / n_tot holds it there): a pre-shattered target, cohesionless rubble with no shear
+  and no tensile strength (``sigma_eff = -P I`` in compression, 0 in tension;
+  ``sph.physics.solids``), the target state that Asphaug et al. (1998, Nature 393, 437) and Jutzi
+  et al. (2010, Icarus 207, 54) compare with intact ones.  It needs the target's flaws
+  (``flaws=True`` and a material with Weibull constants).
 
 Projectile resolution (``n_impactor``)
 --------------------------------------
@@ -141,6 +147,7 @@ class ImpactScene:
     lithostatic_ratios: tuple  # P_l(0)/sigma_W per body (nan without Weibull constants)
     seed: int
     options: dict = field(default_factory=dict)
+    shattered: bool = False  # target starts with D = 1, every flaw active (module notes)
 
     @property
     def n(self) -> int:
@@ -171,6 +178,10 @@ class ImpactScene:
                                   mat=self.mat, body=self.body, solid=solid)
         if solid and self.flaw_eps.size:
             p.set_flaws(self.flaw_start, self.flaw_eps)
+        if solid and self.shattered:
+            tgt = self.body == 0
+            p.damage[tgt] = 1.0
+            p.n_active[tgt] = np.diff(self.flaw_start)[tgt]
         return p
 
     def record(self) -> dict:
@@ -290,7 +301,7 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
                  target_material="basalt", impactor_material=None, n_target=PAPER_N_TARGET,
                  n_impactor="paper", arrangement="hcp", rotate=False, contact="gap", gap=None,
                  frame="target", h_factor=1.2, seed=0, flaws=True, lithostatic="auto",
-                 lithostatic_threshold=1e-3, aim="contact") -> ImpactScene:
+                 lithostatic_threshold=1e-3, aim="contact", shattered=False) -> ImpactScene:
     """Build an impact scene (see the module notes for geometry, resolution and overburden rules).
 
     target_radius : cm (number or string with a unit, e.g. "300m"); velocity : cm/s ("3km/s");
@@ -302,6 +313,7 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
     frame : "target" or "com".  aim : "contact" (b = (R_t + R_p) sin angle, docs/method.md#impact-parameter) or
     "surface" (b = R_t sin angle).  flaws : assign Weibull flaws per body (``sph.physics.fracture.damage``; bodies whose
     material has no Weibull constants get none).  lithostatic : "auto", True or False.
+    shattered : bool, the target starts fully damaged (module notes; needs the target's flaws).
     seed : int >= 0 (flaws; SEAGen rotations; lattice orientation).
     """
     # ---- validation, before any work
@@ -338,7 +350,12 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
         raise ValueError(f"lithostatic={lithostatic!r} is not allowed; use 'auto', True or False")
     if not (isinstance(lithostatic_threshold, (int, float)) and lithostatic_threshold > 0):
         raise ValueError(f"lithostatic_threshold={lithostatic_threshold!r} must be a number > 0")
+    if not isinstance(shattered, (bool, np.bool_)):
+        raise ValueError(f"shattered={shattered!r} is not allowed; use true or false")
     Mt_mat, Mi_mat = _material(tname), _material(iname)
+    if shattered and not (flaws and Mt_mat.weibull_k and Mt_mat.weibull_m):
+        raise ValueError(f"shattered={shattered!r} needs the target's flaws (flaws=True and a target material with "
+                         f"Weibull constants; {tname!r} with flaws={flaws!r})")
     M_t = 4.0 / 3.0 * math.pi * R_t**3 * Mt_mat.rho0
     if Q is not None:
         Qv = _quantity("Q", Q, "specific_energy")
@@ -426,6 +443,7 @@ def build_impact(target_radius, velocity, angle=0.0, *, Q=None, impactor_mass=No
         target_com_position=c_t, target_com_velocity=v_t, impactor_com_position=c_imp,
         lithostatic=litho, lithostatic_ratios=ratios, seed=int(seed),
         options=dict(h_factor=h_factor, rotate=rotate, lithostatic_threshold=lithostatic_threshold, aim=aim),
+        shattered=bool(shattered),
     )
 
 
