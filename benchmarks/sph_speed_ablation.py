@@ -117,7 +117,37 @@ def report(rows, slope):
                  f"{'' if d is None else format(d, '+.3f')} | {'' if d is None else format(math.exp(d / slope), '.2f')} | "
                  f"{cell(a, 'end_reason', 's')} / {cell(b, 'end_reason', 's')} | "
                  f"{sum(r['wall_total_s'] for r in by_v.values()):.0f} |")
+    L += scan_table(rows)
     return "\n".join(L) + "\n"
+
+
+def scan_table(rows):
+    """Lines of the Q_D* table of the variants run at >= 3 Q per speed (the paper's rule:
+    ``benchmarks.resolution_study.qdstar_of``), or none."""
+    from benchmarks.resolution_study import qdstar_of
+
+    scans = {}
+    for r in rows:
+        if not r.get("error"):
+            scans.setdefault((r["variant"], r["target_radius"], r["n_target"]), {}).setdefault(r["velocity"], []).append(r)
+    scans = {k: by_v for k, by_v in scans.items() if all(len({x["Q"] for x in by_v.get(v, [])}) >= 3 for v in SPEEDS)}
+    if not scans:
+        return []
+    L = ["", "Q_D* of the variants run at three or more Q per speed (Benz & Asphaug 1999 Sect. 4.1: three runs "
+         "with f in 0.3-0.7 bracketing 0.5, then the parabola; `qdstar.parabola`):", "",
+         "| variant | R (km) | N_t | Q (erg/g): f at 3 km/s / 5 km/s | Q_D* 3 km/s (erg/g) | Q_D* 5 km/s (erg/g) | Q_D*(5)/Q_D*(3) |",
+         "|---|---|---|---|---|---|---|"]
+    for (var, R, n), by_v in sorted(scans.items(), key=lambda kv: (kv[0][1], kv[0][2], list(VARIANTS).index(kv[0][0]))):
+        fits = [qdstar_of(by_v[v]) for v in SPEEDS]
+        qs = sorted({x["Q"] for v in SPEEDS for x in by_v[v]})
+        f_at = {v: {x["Q"]: x["f"] for x in by_v[v]} for v in SPEEDS}
+        cells = "; ".join(f"{q:.2g}: " + " / ".join(f"{f_at[v][q]:.3f}" if q in f_at[v] else "-" for v in SPEEDS)
+                          for q in qs)
+        vals = [(fit.q_dstar, format(fit.q_dstar, ".3g")) if fit is not None else (None, f"not converged ({how})")
+                for fit, how in fits]
+        ratio = format(vals[1][0] / vals[0][0], ".2f") if vals[0][0] and vals[1][0] else ""
+        L.append(f"| {var} | {R / 1e5:g} | {n} | {cells} | {vals[0][1]} | {vals[1][1]} | {ratio} |")
+    return L
 
 
 def main(argv=None):
