@@ -94,7 +94,8 @@ def report(rows, slope):
          "Basalt on basalt, head-on, one Q for both speeds; f = M_lr/M_t (bound aggregate, "
          "`sph.analysis.outcome`).  Benz & Asphaug (1999) Table III: Q_D*(5)/Q_D*(3) = 1.67 at 10 km, "
          f"which at the local slope s = -df/dlnQ = {slope:g} means f(5) - f(3) = +{slope * math.log(1.67):.2f}.  "
-         "'implied ratio' = exp((f5 - f3)/s).", "",
+         "'implied ratio' = exp((f5 - f3)/s); it assumes the base slope, so for a variant run at several Q "
+         "the Q_D* table below is the measure.", "",
          "| variant | R (km) | Q (erg/g) | N_t | N_p (3 / 5 km/s) | f (3 km/s) | f (5 km/s) | f5 - f3 | implied Q_D*(5)/Q_D*(3) | end (3 / 5) | wall (s) |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     groups = {}
