@@ -227,6 +227,11 @@ def merge_results(*datasets: xr.Dataset) -> xr.Dataset:
             seen.add(row)
             keep.append(i)
     ds = ds.isel(run=keep)
+    # concat keeps the first input's encoding: its fixed string width would cut longer strings
+    # (a run_id) of the others when the merged Dataset is written
+    for v in ds.variables.values():
+        if v.dtype.kind in "US":
+            v.encoding.pop("dtype", None)
     if any(d.attrs.get("synthetic") == "yes" for d in datasets):
         ds.attrs["synthetic"] = "yes"
     now = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")

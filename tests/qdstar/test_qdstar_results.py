@@ -71,6 +71,17 @@ def test_merge_drops_exact_duplicates_only(records):
     assert run_problems(m3) == {len(records): ["repeat of run 1 (same key and outcome)"]}
 
 
+def test_merged_files_keep_every_string_whole(records, tmp_path):
+    """Files read back carry their string width as encoding; a merge must not cut the longer
+    strings of a later file to the first file's width when it is written."""
+    short = write_results(results_dataset([dict(records[0], run_id="r1")]), tmp_path / "a.nc")
+    long_id = "r2-" + "x" * 60
+    longer = write_results(results_dataset([dict(records[1], run_id=long_id)]), tmp_path / "b.nc")
+    merged = merge_results(read_results(short), read_results(longer))
+    back = read_results(write_results(merged, tmp_path / "m.nc"))
+    assert list(back.run_id.values.astype(str)) == ["r1", long_id]
+
+
 def _bad(records, **changes):
     ds = results_dataset(records)
     for (var, i), val in changes.items():
