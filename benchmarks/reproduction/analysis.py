@@ -77,8 +77,9 @@ class Design:
         return f"{self.material} {self.velocity / 1e5:g} km/s"
 
 
-def design_from_toml(path) -> Design:
-    """The :class:`Design` of a campaign TOML (``sph campaign`` format, first material and speed)."""
+def design_from_toml(path, speed: float | None = None) -> Design:
+    """The :class:`Design` of a campaign TOML (``sph campaign`` format, first material; the first
+    speed, or ``speed`` (cm/s), which must be one of the TOML's)."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"config={str(path)!r} does not exist (a campaign TOML is needed for the design)")
@@ -88,10 +89,16 @@ def design_from_toml(path) -> Design:
     try:
         radii = tuple(sorted(float(parse_quantity(r, "length", "radii")) for r in c["radii"]))
         angles = tuple(sorted(float(parse_quantity(a, "angle", "angles")) for a in c["angles"]))
-        vel = float(parse_quantity(c["speeds"][0], "velocity", "speeds"))
+        speeds = [float(parse_quantity(v, "velocity", "speeds")) for v in c["speeds"]]
+        vel = speeds[0]
         mat = str(c["materials"][0])
     except (KeyError, IndexError) as exc:
         raise ValueError(f"config={str(path)!r} lacks [campaign] {exc}") from None
+    if speed is not None:
+        if not any(abs(v - speed) <= 1e-6 * speed for v in speeds):
+            raise ValueError(f"speed={speed / 1e5:g} km/s is not one of the speeds of config={str(path)!r} "
+                             f"({', '.join(f'{v / 1e5:g} km/s' for v in speeds)})")
+        vel = float(speed)
     nt = c.get("n_target", 42000)
     nts = tuple(int(x) for x in (nt if isinstance(nt, list) else [nt]))
     drv = cfg.get("driver", {})
@@ -853,6 +860,62 @@ def compare_rules(rep: Report, rules, *, f_sigma: float = 0.05) -> list[RuleFit]
 
 
 # ------------------------------------------------------------------------------------------
+# the paper's resolution beside the reproduction's (section 8)
+# ------------------------------------------------------------------------------------------
+def _same(a: float, b: float) -> bool:
+    return abs(float(a) - float(b)) <= 1e-6 * max(abs(float(b)), 1e-30)
+
+
+def reference_group(page, material: str, velocity: float, radius: float, angle: float):
+    """(campaign name, GroupRow) of the done group (material, speed, R, angle) of the page's campaigns
+    at the reproduction's resolution (the main one first, then the single-angle ones), or (None, None)."""
+    for sec in [page.main] + list(page.extras):
+        d = sec.design
+        if d.material != material or not _same(d.velocity, velocity):
+            continue
+        for g in sec.report.groups:
+            if g.status == "done" and _same(g.radius, radius) and _same(g.angle, angle):
+                return d.name, g
+    return None, None
+
+
+def paper_resolution_rows(page, sec) -> list[dict]:
+    """Per group of one paper-resolution section: the group, and the same group's Q_D* at the
+    reproduction's resolution (``ref``, ``ref_n_target``; None where the page has none)."""
+    d = sec.design
+    out = []
+    for g in sec.report.groups:
+        name, ref = reference_group(page, d.material, d.velocity, g.radius, g.angle)
+        ref_sec = next((x for x in [page.main] + list(page.extras) if x.design.name == name), None)
+        out.append({"group": g, "ref": ref, "ref_name": name,
+                    "ref_n_target": ref_sec.design.n_target if ref_sec is not None else None})
+    return out
+
+
+def speed_ratio_rows(page) -> list[dict]:
+    """Q_D*(v2)/Q_D*(v1) per (material, R, angle) of the paper-resolution sections with two speeds:
+    ours at the paper's resolution (done groups; else None), at the reproduction's where both speeds
+    are on the page, and Table III's Qbar_D*(v2)/Qbar_D*(v1) (a ratio of Shoemaker means)."""
+    by = {}
+    for sec in page.paper_resolution:
+        d = sec.design
+        for g in sec.report.groups:
+            by.setdefault((d.material, g.radius, g.angle), {})[d.velocity] = g
+    out = []
+    for (mat, R, angle), gs in sorted(by.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[0][1])):
+        if len(gs) < 2:
+            continue
+        v1, v2 = sorted(gs)[:2]
+        g1, g2 = gs[v1], gs[v2]
+        r1, r2 = (reference_group(page, mat, v, R, angle)[1] for v in (v1, v2))
+        out.append({"material": mat, "radius": R, "angle": angle, "v1": v1, "v2": v2, "g1": g1, "g2": g2,
+                    "ratio": g2.q_dstar / g1.q_dstar if g1.status == g2.status == "done" else None,
+                    "ref_ratio": r2.q_dstar / r1.q_dstar if r1 is not None and r2 is not None else None,
+                    "paper_ratio": g2.paper_qbar / g1.paper_qbar})
+    return out
+
+
+# ------------------------------------------------------------------------------------------
 # the whole page
 # ------------------------------------------------------------------------------------------
 @dataclass
@@ -866,6 +929,7 @@ class Page:
     strength_convergence: Convergence | None = None  # the strength-regime resolution study
     aim_test: CampaignSection | None = None          # the b = R_t sin(alpha) test of hypothesis 7
     seeds: list = field(default_factory=list)        # (seed, CampaignSection) of the seed campaigns
+    paper_resolution: list = field(default_factory=list)  # CampaignSection per speed at 42,000 + 800
     selection: list = field(default_factory=list)    # selection_check rows of every campaign
     rules: list = field(default_factory=list)        # RuleFit per rule shown side by side
     inputs: dict = field(default_factory=lambda: digest_files(()))  # digest_files() of input_files()
@@ -901,7 +965,7 @@ def digest_files(paths) -> dict:
 
 def analyse_page(manifest: Manifest) -> Page:
     """Designs (all, before any data: a bad TOML fails first), runs and analysis of every study."""
-    designs = {s.name: design_from_toml(s.config) for s in manifest.studies}
+    designs = {s.name: design_from_toml(s.config, s.speed) for s in manifest.studies}
     kw = {"f_sigma": manifest.f_sigma}
     cache: dict = {}
 
@@ -920,6 +984,7 @@ def analyse_page(manifest: Manifest) -> Page:
     page.strength_convergence = study(manifest.one("strength_resolution"))
     page.extras = [campaign(s) for s in manifest.of_kind("single_angle")]
     page.convergence = study(manifest.one("gravity_resolution"))
+    page.paper_resolution = [campaign(s) for s in manifest.of_kind("paper_resolution")]
     d = main.design
     page.selection = selection_check(main.report.groups, d, **kw)
     for s in page.extras:

@@ -9,7 +9,8 @@
 * ``[[study]]``: one campaign each, ``name``, ``kind`` (:data:`STUDY_KINDS`), ``config`` (the
   ``sph campaign`` TOML with its design), ``results`` (its ``results.nc``), ``runs`` (run files
   to add; default ``runs/`` next to ``results``), ``about`` (what it is), ``feeds`` (the sections
-  and figures of the page it enters);
+  and figures of the page it enters), and optionally ``speed`` (a quantity, "5km/s": the speed of
+  the TOML's ``speeds`` the study takes; default its first);
 * ``[[quoted]]``: benchmark tables quoted, not recomputed: ``name``, ``kind``
   (:data:`QUOTED_KINDS`), ``path``, ``about``, ``feeds``.
 
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from qdstar.checks import read_toml
+from qdstar.units import parse_quantity
 from qdstar.shoemaker import METHODS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,6 +38,7 @@ STUDY_KINDS = {
     "strength_resolution": ("the resolution study in the strength regime: section 5.4", "?"),
     "aim_test": ("the impact-parameter test of hypothesis 7: section 7.1", "?"),
     "seed": ("a campaign with another seed: hypothesis 4 of section 7", "*"),
+    "paper_resolution": ("one speed of a campaign at the paper's resolution (42,000 + 800 particles): section 8", "*"),
 }
 QUOTED_KINDS = {
     "strength_resolution": "the earlier strength-regime resolution study: section 5.2",
@@ -56,6 +59,7 @@ class Study:
     runs: Path | None
     about: str = ""
     feeds: tuple = ()
+    speed: float | None = None   # cm/s: the speed of the TOML's list the study takes (None: the first)
 
 
 @dataclass(frozen=True)
@@ -151,10 +155,18 @@ def parse_manifest(cfg: dict, path: Path | None = None) -> Manifest:
         if not isinstance(name, str) or not name or name in names:
             raise ValueError(f"{where}: name={name!r} must be a non-empty string, unique among the studies")
         names.add(name)
-        unknown = set(s) - {"name", "kind", "config", "results", "runs", "about", "feeds"}
+        unknown = set(s) - {"name", "kind", "config", "results", "runs", "about", "feeds", "speed"}
         if unknown:
             raise ValueError(f"{where} has unknown keys {sorted(unknown)}; allowed: name, kind, config, results, "
-                             "runs, about, feeds")
+                             "runs, about, feeds, speed")
+        speed = s.get("speed")
+        if speed is not None:
+            try:
+                speed = float(parse_quantity(speed, "velocity", f"{where} speed"))
+            except ValueError as e:
+                raise ValueError(f"{where}: {e}") from None
+            if not speed > 0:
+                raise ValueError(f"{where}: speed={s['speed']!r} must be > 0")
         kind = s.get("kind")
         if kind not in STUDY_KINDS:
             raise ValueError(f"{where}: kind={kind!r} is unknown; allowed: {', '.join(STUDY_KINDS)}")
@@ -164,7 +176,8 @@ def parse_manifest(cfg: dict, path: Path | None = None) -> Manifest:
                              results=results,
                              runs=None if runs == "none" else _path(runs, f"{where} runs") if runs is not None
                              else results.parent / "runs",
-                             about=str(s.get("about", "")), feeds=_text_list(s.get("feeds"), f"{where} feeds")))
+                             about=str(s.get("about", "")), feeds=_text_list(s.get("feeds"), f"{where} feeds"),
+                             speed=speed))
     for kind, (_, many) in STUDY_KINDS.items():
         n = sum(s.kind == kind for s in studies)
         if (many == "1" and n != 1) or (many == "?" and n > 1):

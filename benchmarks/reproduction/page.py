@@ -23,8 +23,9 @@ from qdstar.shoemaker import shoemaker_weights
 
 from . import text as tx
 from .analysis import (PAPER_N_TARGET, CampaignSection, Convergence, GroupRow, Page, aim_rows, aim_shoemaker,
-                       convergence_change, grazing, late_time, num, overweight_groups, parse_md_tables, quoted_points,
-                       regime, resolution_verdict, seed_scatter, settings_differences, strength_rows)
+                       convergence_change, grazing, late_time, num, overweight_groups, paper_resolution_rows,
+                       parse_md_tables, quoted_points, regime, resolution_verdict, seed_scatter, settings_differences,
+                       speed_ratio_rows, strength_rows)
 from .figures import make_aim_figure, make_angle_figures, make_convergence_figure, make_figures
 from .manifest import rel
 
@@ -161,12 +162,16 @@ def _commands(config, results, runs_dir=None) -> list[str]:
 
 def _contents(T, page: Page) -> str:
     rep, d = page.report, page.report.design
-    if not page.extras and page.convergence is None:
+    if not page.extras and page.convergence is None and not page.paper_resolution:
         return ""
     items = [T("contents_single_angle", k=k + 1, label=s.design.label, angles=_angles(s.design), n_done=s.n_done,
                n_groups=len(s.report.groups), n_runs=s.report.n_runs,
                not_started="" if s.report.n_runs else " (not started: no run files yet)")
              for k, s in enumerate(page.extras)]
+    items += [T("contents_paper_resolution", k=k + 1, label=s.design.label, n_target=s.design.n_target,
+                angles=_angles(s.design), n_done=s.n_done, n_groups=len(s.report.groups), n_runs=s.report.n_runs,
+                not_started="" if s.report.n_runs else " (not started: no run files yet)")
+              for k, s in enumerate(page.paper_resolution)]
     conv = page.convergence
     if conv is not None:
         items.append(T("contents_convergence", radius=rlabel(conv.design.radii[0]), angle=conv.design.angles[0],
@@ -241,6 +246,31 @@ def _section4(T, page: Page, out: Path, angle_files: dict) -> str:
              all_campaigns_figure=T("all_campaigns_figure", path=_figure_link(angle_files["angle:all"], out))
              if "angle:all" in angle_files else "",
              sections="\n\n".join(_single_angle(T, s, f"4.{k + 1}", out, angle_files) for k, s in enumerate(extras)))
+
+
+def _section8(T, page: Page) -> str:
+    """Section 8: the paper-resolution campaigns (one subsection per speed) and the speed ratios."""
+    secs = page.paper_resolution
+    if not secs:
+        return ""
+    parts = []
+    for k, sec in enumerate(secs):
+        d, rep = sec.design, sec.report
+        wt = _wall(rep)
+        parts.append(_subsection(T(
+            "paper_resolution", num=f"8.{k + 1}", label=d.label, angles=_angles(d), n_target=d.n_target, name=d.name,
+            n_done=sec.n_done, n_groups=len(rep.groups), n_pending=len(rep.groups) - sec.n_done, n_runs=rep.n_runs,
+            inputs="; ".join(rep.notes) if rep.notes else "no runs",
+            wall_time=T("single_angle_wall_time", n=wt.size, total=wt.sum(), median=np.median(wt)) if wt.size else "",
+            group_rows=_lines(tx.paper_resolution_rows(paper_resolution_rows(page, sec))))))
+    ratios = speed_ratio_rows(page)
+    speeds = sorted({s.design.velocity for s in secs})
+    mats = " and ".join(dict.fromkeys(s.design.material for s in secs))
+    campaigns = f"{mats} at {_angles(secs[0].design)} deg, " + " and ".join(f"{v / 1e5:g}" for v in speeds) + " km/s"
+    return T("section8", campaigns=campaigns,
+             main_n_target=page.main.design.n_target, sections="\n\n".join(parts),
+             v1=f"{speeds[0] / 1e5:g}", v2=f"{speeds[-1] / 1e5:g}", n_target=secs[0].design.n_target,
+             ratio_rows=_lines(tx.speed_ratio_rows(ratios)))
 
 
 def _convergence_summary(T, conv: Convergence) -> str:
@@ -546,6 +576,8 @@ def render(page: Page, files: dict, out: Path, command: str = COMMAND, *, figure
     cmds = _commands(main.config, main.results, main.runs)
     for s in page.extras:
         cmds += _commands(s.config, s.results, s.runs_dir)
+    for s in {x.config: x for x in page.paper_resolution}.values():   # one campaign, several speeds
+        cmds += _commands(s.config, s.results, s.runs_dir)
     conv = page.convergence
     if conv is not None:
         cmds += _commands(conv.config, conv.results, conv.runs_dir)
@@ -598,6 +630,7 @@ def render(page: Page, files: dict, out: Path, command: str = COMMAND, *, figure
         late_time=_late_time(T, quoted("late_time"), s_eq8, rep), seeds=_seeds(T, page), **_grazing(rep),
         overweight=_overweight(T, rep),
         aim_test=_aim_test(T, page, out, files.get("aim")) if page.aim_test is not None else "",
+        section8=_section8(T, page),
         messages=T("messages", items=_lines(f"- {m}" for m in rep.messages)) if rep.messages else "",
     )
     return T("page", **values).rstrip("\n") + "\n\n"

@@ -14,7 +14,7 @@ from qdstar.plots import radius_label
 
 __all__ = ["fmt", "pm", "ratio_range", "f_list", "group_rows", "mean_rows", "law_rows", "table4_rows",
            "angle_law_rows", "single_angle_fit_rows", "convergence_rows", "selection_rows", "aim_rows",
-           "aim_shoemaker_rows", "rule_table"]
+           "aim_shoemaker_rows", "rule_table", "paper_resolution_rows", "speed_ratio_rows"]
 
 rlabel = radius_label
 
@@ -201,3 +201,27 @@ def rule_table(rules, pub) -> dict:
             "rule_columns": " | ".join(f"Qbar_D*, `{rf.rule}` (erg/g)" for rf in rules),
             "ratio_columns": " | ".join(f"`{rf.rule}` / Table III" for rf in rules),
             "rule_dashes": "---|" * len(rules), "ratio_dashes": "---|" * len(rules)}
+
+
+def paper_resolution_rows(rows) -> list[str]:
+    """Rows of a section-8 table (``analysis.paper_resolution_rows``): the group at the paper's resolution,
+    then its Q_D* at the reproduction's resolution and the ratio of the two."""
+    out = []
+    for r in rows:
+        g, ref = r["group"], r["ref"]
+        ref_cell = f"{pm(ref.q_dstar, ref.q_dstar_sigma)} ({r['ref_n_target']}, `{r['ref_name']}`)" if ref else "-"
+        ratio = fmt(g.q_dstar / ref.q_dstar, ".2f") if ref else "-"
+        out.append(f"| {rlabel(g.radius)} | {g.angle:g} | {g.status} | {g.n_runs} | {f_list(g.f)} | "
+                   f"{pm(g.q_dstar, g.q_dstar_sigma)} | {ref_cell} | {ratio} | {g.paper_qbar:.3g} | "
+                   f"{fmt(g.ratio, '.2f')} | {_provisional(g)} | {g.wall:.0f} |")
+    return out
+
+
+def speed_ratio_rows(rows) -> list[str]:
+    """Rows of the speed-ratio table of section 8 (``analysis.speed_ratio_rows``)."""
+    def state(g):
+        return "" if g.status == "done" else f" ({g.status}, {g.n_runs} runs)"
+
+    return [f"| {r['material']} | {rlabel(r['radius'])} | {r['angle']:g} | {fmt(r['g1'].q_dstar)}{state(r['g1'])} | "
+            f"{fmt(r['g2'].q_dstar)}{state(r['g2'])} | {fmt(r['ratio'], '.2f')} | {fmt(r['ref_ratio'], '.2f')} | "
+            f"{r['paper_ratio']:.2f} |" for r in rows]

@@ -550,3 +550,56 @@ def test_aim_figure_is_drawn(tmp_path):
     assert path.exists() and path.stat().st_size > 10_000
     text = pg._aim_test(T, _page_of(rep, tmp_path, aim_test=sec), tmp_path, path)
     assert "![aim test](aim.png)" in text
+
+
+def _paper_resolution_manifest(tmp_path, speeds=("3km/s", "5km/s")):
+    """Main campaign (Table III, 3 km/s, all angles, 5000) and a two-speed campaign at 42,000
+    particles over 1 and 10 km at 0 and 45 deg, each speed made from its own Table III law."""
+    from qdstar.results import write_results
+    from _reproduction_synthetic import write_design
+
+    write_results(_campaign(), tmp_path / "main.nc")
+    pr = synthetic_dataset([PUB, PUB5], radii=(1.0e5, R10), **KW)   # all angles: the same angle shape as main
+    write_results(pr, tmp_path / "pr" / "results.nc")
+    cfg = tmp_path / "pr.toml"
+    cfg.write_text('[campaign]\nname = "pr"\nmode = "qdstar"\nmaterials = ["basalt"]\nimpactor_material = "basalt"\n'
+                   'speeds = ["3km/s", "5km/s"]\nradii = ["1km", "10km"]\nangles = [0, 45]\nn_target = 42000\n'
+                   'seeds = [1]\n\n[driver]\nmax_runs = 8\nf_window = [0.3, 0.7]\n')
+    main_cfg = write_design(tmp_path / "main.toml", DESIGN)
+    entries = [{"name": "main", "kind": "main", "config": str(main_cfg), "results": str(tmp_path / "main.nc"),
+                "runs": "none", "about": "synthetic", "feeds": []}]
+    entries += [{"name": f"pr{k}", "kind": "paper_resolution", "config": str(cfg), "speed": v,
+                 "results": str(tmp_path / "pr" / "results.nc"), "runs": "none", "about": "synthetic", "feeds": []}
+                for k, v in enumerate(speeds)]
+    from benchmarks.reproduction.manifest import parse_manifest
+    return parse_manifest({"study": entries})
+
+
+def test_paper_resolution_section_sets_each_speed_beside_the_reproduction(tmp_path):
+    page = an.analyse_page(_paper_resolution_manifest(tmp_path))
+    s3, s5 = page.paper_resolution
+    assert (s3.design.velocity, s5.design.velocity) == (3.0e5, 5.0e5) and s3.n_done == s5.n_done == 4
+    rows = an.paper_resolution_rows(page, s3)
+    assert all(r["ref_name"] == DESIGN.name and r["ref_n_target"] == 5000 for r in rows)
+    for r in rows:   # both from Table III at 3 km/s: the same Q_D* within the synthetic noise
+        assert r["group"].q_dstar / r["ref"].q_dstar == pytest.approx(1.0, abs=0.12)
+    assert all(r["ref"] is None for r in an.paper_resolution_rows(page, s5))  # no 5 km/s at 5000 on this page
+    ratios = an.speed_ratio_rows(page)
+    assert [(r["radius"], r["angle"]) for r in ratios] == [(1.0e5, 0.0), (R10, 0.0), (1.0e5, 45.0), (R10, 45.0)]
+    for r in ratios:
+        truth = [per_angle_threshold(law, np.array([r["radius"]]), PAPER_ANGLES)[0, PAPER_ANGLES.index(r["angle"])]
+                 for law in (PUB, PUB5)]
+        assert r["ratio"] == pytest.approx(truth[1] / truth[0], rel=0.15)
+        assert r["paper_ratio"] == pytest.approx(PUB5.qdstar(r["radius"]) / PUB.qdstar(r["radius"]), rel=1e-12)
+        assert r["ref_ratio"] is None
+    text = pg.write(page, tmp_path / "out", "cmd", figures=False).read_text()
+    assert "## 8. At the paper's resolution: basalt at 0, 45 deg, 3 and 5 km/s" in text
+    assert "### 8.2 basalt 5 km/s at 0, 45 deg, 42000 target particles (campaign `pr`)" in text
+    assert "section 8.1: basalt 3 km/s at the paper's resolution (42000 target particles)" in text
+    assert f"| basalt | 10 km | 0 | {ratios[1]['g1'].q_dstar:.3g} | {ratios[1]['g2'].q_dstar:.3g} | " \
+           f"{ratios[1]['ratio']:.2f} | - | {ratios[1]['paper_ratio']:.2f} |" in text
+
+
+def test_a_speed_the_campaign_does_not_have_is_refused(tmp_path):
+    with pytest.raises(ValueError, match=r"speed=4 km/s is not one of the speeds of config=.*\(3 km/s, 5 km/s\)"):
+        an.analyse_page(_paper_resolution_manifest(tmp_path, speeds=("3km/s", "4km/s")))

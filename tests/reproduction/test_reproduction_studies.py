@@ -73,6 +73,17 @@ def test_bad_studies_are_refused():
         load_manifest("/nonexistent/nope.toml")
 
 
+def test_a_study_speed_is_a_quantity_checked_when_the_manifest_is_read():
+    base = {"name": "m", "kind": "main", "config": "c.toml", "results": "r.nc"}
+    pr = {"name": "p", "kind": "paper_resolution", "config": "p.toml", "results": "p.nc"}
+    m = parse_manifest({"study": [base, dict(pr, speed="5km/s")]})
+    assert m.of_kind("paper_resolution")[0].speed == 5.0e5 and m.main.speed is None
+    with pytest.raises(ValueError, match=r"^\[\[study\]\] p: .*'fast'"):
+        parse_manifest({"study": [base, dict(pr, speed="fast")]})
+    with pytest.raises(ValueError, match=r"speed='-3km/s' must be > 0"):
+        parse_manifest({"study": [base, dict(pr, speed="-3km/s")]})
+
+
 def test_paths_are_from_the_repository_root_and_runs_default_next_to_results():
     m = parse_manifest({"study": [{"name": "m", "kind": "main", "config": "examples/a.toml",
                                    "results": "data/x/results.nc"},
