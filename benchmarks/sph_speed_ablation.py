@@ -140,8 +140,9 @@ def scan_table(rows):
          "|---|---|---|---|---|---|---|"]
     for (var, R, n), by_v in sorted(scans.items(), key=lambda kv: (kv[0][1], kv[0][2], list(VARIANTS).index(kv[0][0]))):
         fits = [qdstar_of(by_v[v]) for v in SPEEDS]
-        qs = sorted({x["Q"] for v in SPEEDS for x in by_v[v]})
-        f_at = {v: {x["Q"]: x["f"] for x in by_v[v]} for v in SPEEDS}
+        # one column per nominal Q (both speeds' runs of it; their Q differ in the last digits)
+        qs = sorted({x["Q_nominal"] for v in SPEEDS for x in by_v[v]})
+        f_at = {v: {x["Q_nominal"]: x["f"] for x in by_v[v]} for v in SPEEDS}
         cells = "; ".join(f"{q:.2g}: " + " / ".join(f"{f_at[v][q]:.3f}" if q in f_at[v] else "-" for v in SPEEDS)
                           for q in qs)
         vals = [(fit.q_dstar, format(fit.q_dstar, ".3g")) if fit is not None else (None, f"not converged ({how})")
