@@ -220,7 +220,7 @@ def paper_resolution_rows(rows) -> list[str]:
 def speed_ratio_rows(rows) -> list[str]:
     """Rows of the speed-ratio table of section 8 (``analysis.speed_ratio_rows``)."""
     def state(g):
-        return "" if g.status == "done" else f" ({g.status}, {g.n_runs} runs)"
+        return "" if g.status == "done" else f" ({g.status}, {g.n_runs} run{'' if g.n_runs == 1 else 's'})"
 
     return [f"| {r['material']} | {rlabel(r['radius'])} | {r['angle']:g} | {fmt(r['g1'].q_dstar)}{state(r['g1'])} | "
             f"{fmt(r['g2'].q_dstar)}{state(r['g2'])} | {fmt(r['ratio'], '.2f')} | {fmt(r['ref_ratio'], '.2f')} | "
