@@ -17,6 +17,10 @@ projectile rule, default solver options and end rule):
   av_low     artificial viscosity alpha = 0.5, beta = 1.0 (default 1, 2)
   late_end   end of run no earlier than 8 crossing times (EndRule.t_min_crossings = 8; default 2)
   proj400    400 projectile particles (the rule gives ~95 at 5000 target particles)
+  touching   the bodies touch at the start (scene option contact = "touching"; default: a gap of one
+             smoothing length), the impact-site geometry
+  seagen     SEAGen shells instead of the hcp lattice (scene option arrangement = "seagen"): the
+             lattice's orientation and terraced surface at the impact site
   shattered  a pre-shattered target (scene option shattered = true, ``sph.setup.impact``): D = 1 from
              the start, no shear or tensile strength; it asks whether fracture sets the speed
              dependence at all, or the hydrodynamic coupling alone
@@ -49,6 +53,8 @@ VARIANTS = {
     "av_low": ({"alpha": 0.5, "beta": 1.0}, {}, None),
     "late_end": ({}, {"t_min_crossings": 8.0}, None),
     "proj400": ({}, {}, 400),
+    "touching": ({"contact": "touching"}, {}, None),
+    "seagen": ({"arrangement": "seagen"}, {}, None),
     "shattered": ({"shattered": True}, {}, None),
 }
 SPEEDS = (3.0e5, 5.0e5)  # cm/s
