@@ -17,6 +17,8 @@ projectile rule, default solver options and end rule):
   av_low     artificial viscosity alpha = 0.5, beta = 1.0 (default 1, 2)
   late_end   end of run no earlier than 8 crossing times (EndRule.t_min_crossings = 8; default 2)
   proj400    400 projectile particles (the rule gives ~95 at 5000 target particles)
+  rho_limit0 solver option rho_limit = 0 (default 0.9): expanded cold states below 0.9 rho0 keep
+             their Tillotson pressure and deviatoric stress (the equation of state's expanded branch)
   touching   the bodies touch at the start (scene option contact = "touching"; default: a gap of one
              smoothing length), the impact-site geometry
   seagen     SEAGen shells instead of the hcp lattice (scene option arrangement = "seagen"): the
@@ -53,6 +55,7 @@ VARIANTS = {
     "av_low": ({"alpha": 0.5, "beta": 1.0}, {}, None),
     "late_end": ({}, {"t_min_crossings": 8.0}, None),
     "proj400": ({}, {}, 400),
+    "rho_limit0": ({"rho_limit": 0.0}, {}, None),
     "touching": ({"contact": "touching"}, {}, None),
     "seagen": ({"arrangement": "seagen"}, {}, None),
     "shattered": ({"shattered": True}, {}, None),
