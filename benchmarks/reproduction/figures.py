@@ -152,9 +152,9 @@ def _angle_groups(sec: CampaignSection, angle: float):
             [g for g in gs if g.status != "done" and np.isfinite(g.provisional)])
 
 
-def make_angle_figures(sections: list, figdir: Path, angle: float = 45.0) -> dict[str, Path]:
+def make_angle_figures(sections: list, figdir: Path, angle: float = 45.0, combined: bool = True) -> dict[str, Path]:
     """Fig. 2-style Q_D*(angle) vs R per campaign (with Table III's law, the law x angle factor and
-    our Eq. 6 fit through that angle), and one figure with every campaign's curve and law."""
+    our Eq. 6 fit through that angle), and (``combined``) one figure with every campaign's curve and law."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -192,6 +192,8 @@ def make_angle_figures(sections: list, figdir: Path, angle: float = 45.0) -> dic
         name = f"fig02_{d.material}_{d.velocity / 1e5:g}kms_{angle:g}deg.png"
         files[f"angle:{d.name}"] = _save(fig, figdir / name)
         plt.close(fig)
+    if not combined:
+        return files
 
     # all campaigns at this angle, each with its Table III law
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.0, 7.6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})

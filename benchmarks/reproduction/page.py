@@ -645,8 +645,12 @@ def draw(page: Page, figdir: Path) -> dict:
     if page.aim_test is not None:
         files["aim"] = make_aim_figure(rep, page.aim_test, figdir / "fig_aim_surface.png")
     if page.extras:
-        angle_files = make_angle_figures([page.main] + page.extras, figdir, 45.0)
+        at45 = [s for s in page.extras if 45.0 in s.design.angles]
+        angle_files = make_angle_figures([page.main] + at45, figdir, 45.0)
         angle_files.pop(f"angle:{d.name}", None)  # the main campaign has its own Fig. 2 (all angles)
+        for s in page.extras:   # a campaign at another angle: its own figure, at its angle
+            if s not in at45:
+                angle_files.update(make_angle_figures([s], figdir, s.design.angles[0], combined=False))
         stale = figdir / f"fig02_{d.material}_{d.velocity / 1e5:g}kms_45deg.png"
         if stale.exists():
             stale.unlink()
