@@ -77,6 +77,10 @@ class Design:
         return f"{self.material} {self.velocity / 1e5:g} km/s"
 
 
+def _same(a: float, b: float) -> bool:
+    return abs(float(a) - float(b)) <= 1e-6 * max(abs(float(b)), 1e-30)
+
+
 def design_from_toml(path, speed: float | None = None) -> Design:
     """The :class:`Design` of a campaign TOML (``sph campaign`` format, first material; the first
     speed, or ``speed`` (cm/s), which must be one of the TOML's)."""
@@ -95,7 +99,7 @@ def design_from_toml(path, speed: float | None = None) -> Design:
     except (KeyError, IndexError) as exc:
         raise ValueError(f"config={str(path)!r} lacks [campaign] {exc}") from None
     if speed is not None:
-        if not any(abs(v - speed) <= 1e-6 * speed for v in speeds):
+        if not any(_same(v, speed) for v in speeds):
             raise ValueError(f"speed={speed / 1e5:g} km/s is not one of the speeds of config={str(path)!r} "
                              f"({', '.join(f'{v / 1e5:g} km/s' for v in speeds)})")
         vel = float(speed)
@@ -259,7 +263,6 @@ def analyse(results: xr.Dataset | None, design: Design, *, f_sigma: float = 0.05
     rep.paper = {"law": pub, "r_weak_table4": t4[0]["r_weak"] * 100.0 if t4 else math.nan,
                  "rho_table4": t4[0]["rho_reproducing"] if t4 else math.nan,
                  "r_weak_eq7": pub.r_weak()}
-    close = lambda x, y: abs(float(x) - float(y)) <= 1e-6 * max(abs(float(y)), 1e-30)  # noqa: E731
     groups = {}
     if results is not None:
         rep.synthetic = results.attrs.get("synthetic") == "yes"
@@ -282,7 +285,7 @@ def analyse(results: xr.Dataset | None, design: Design, *, f_sigma: float = 0.05
     done_idx = []
     for R in design.radii:
         for a in design.angles:
-            idx = next((v for (r, aa), v in groups.items() if close(r, R) and close(aa, a)), np.zeros(0, int))
+            idx = next((v for (r, aa), v in groups.items() if _same(r, R) and _same(aa, a)), np.zeros(0, int))
             order = idx[np.argsort(q_all[idx])] if idx.size else idx
             g = GroupRow(radius=R, angle=a, status="pending", n_runs=int(idx.size),
                          f=tuple(float(x) for x in f_all[order]), q_runs=tuple(float(x) for x in q_all[order]),
@@ -300,7 +303,7 @@ def analyse(results: xr.Dataset | None, design: Design, *, f_sigma: float = 0.05
                     pf = fit_threshold(q_all[idx][sel], f_all[idx][sel], warn=False)
                     g.provisional, g.provisional_rule = float(pf.q_dstar), rule
             rep.groups.append(g)
-    rep.extra_groups = [k for k in groups if not any(close(k[0], R) and close(k[1], a)
+    rep.extra_groups = [k for k in groups if not any(_same(k[0], R) and _same(k[1], a)
                                                      for R in design.radii for a in design.angles)]
     if not done_idx:
         rep.means = [_mean_row(R, design, rep, None) for R in design.radii]
@@ -335,8 +338,8 @@ def analyse(results: xr.Dataset | None, design: Design, *, f_sigma: float = 0.05
         rep.fit_law = cl
         rep.messages.extend(m for m in cl.messages if m not in rep.messages)
         lk = (design.material, float(design.velocity))
-        lf = next((v for k, v in cl.laws.items() if k[0] == lk[0] and close(k[1], lk[1])), None)
-        sl = next((v for k, v in cl.slopes.items() if k[0] == lk[0] and close(k[1], lk[1])), {})
+        lf = next((v for k, v in cl.laws.items() if k[0] == lk[0] and _same(k[1], lk[1])), None)
+        sl = next((v for k, v in cl.slopes.items() if k[0] == lk[0] and _same(k[1], lk[1])), {})
         if lf is not None:
             U = lf.law.uncertainties
             rep.law = {"Q0": lf.law.Q0, "B": lf.law.B, "a": lf.law.a, "b": lf.law.b, "rho": lf.law.rho,
@@ -348,7 +351,7 @@ def analyse(results: xr.Dataset | None, design: Design, *, f_sigma: float = 0.05
             rep.law = {"s": sl.get("s", math.nan), "s_sigma": sl.get("s_sigma", math.nan),
                        "n_radii": len(complete)}
     if rep.law is None or not np.isfinite(rep.law.get("s", math.nan)):
-        sl = next((v for k, v in cf.slopes.items() if k[0] == design.material and close(k[1], design.velocity)), {})
+        sl = next((v for k, v in cf.slopes.items() if k[0] == design.material and _same(k[1], design.velocity)), {})
         rep.law = dict(rep.law or {"n_radii": len(complete)})
         rep.law.update(s=sl.get("s", math.nan), s_sigma=sl.get("s_sigma", math.nan), s_from_done=True)
     rep.complete_radii = tuple(complete)
@@ -862,12 +865,8 @@ def compare_rules(rep: Report, rules, *, f_sigma: float = 0.05) -> list[RuleFit]
 # ------------------------------------------------------------------------------------------
 # the paper's resolution beside the reproduction's (section 8)
 # ------------------------------------------------------------------------------------------
-def _same(a: float, b: float) -> bool:
-    return abs(float(a) - float(b)) <= 1e-6 * max(abs(float(b)), 1e-30)
-
-
 def reference_group(page, material: str, velocity: float, radius: float, angle: float):
-    """(campaign name, GroupRow) of the done group (material, speed, R, angle) of the page's campaigns
+    """(CampaignSection, GroupRow) of the done group (material, speed, R, angle) of the page's campaigns
     at the reproduction's resolution (the main one first, then the single-angle ones), or (None, None)."""
     for sec in [page.main] + list(page.extras):
         d = sec.design
@@ -875,7 +874,7 @@ def reference_group(page, material: str, velocity: float, radius: float, angle: 
             continue
         for g in sec.report.groups:
             if g.status == "done" and _same(g.radius, radius) and _same(g.angle, angle):
-                return d.name, g
+                return sec, g
     return None, None
 
 
@@ -885,10 +884,9 @@ def paper_resolution_rows(page, sec) -> list[dict]:
     d = sec.design
     out = []
     for g in sec.report.groups:
-        name, ref = reference_group(page, d.material, d.velocity, g.radius, g.angle)
-        ref_sec = next((x for x in [page.main] + list(page.extras) if x.design.name == name), None)
-        out.append({"group": g, "ref": ref, "ref_name": name,
-                    "ref_n_target": ref_sec.design.n_target if ref_sec is not None else None})
+        ref_sec, ref = reference_group(page, d.material, d.velocity, g.radius, g.angle)
+        out.append({"group": g, "ref": ref, "ref_name": ref_sec.design.name if ref_sec else None,
+                    "ref_n_target": ref_sec.design.n_target if ref_sec else None})
     return out
 
 
