@@ -440,6 +440,8 @@ def format_tables(cf: CampaignFit) -> str:
         lines.append(f"{mv[0]:<8} {mv[1] / 1e5:>7.3g} {L.Q0:>10.3e} +- {U['Q0']:<8.2e} {L.B:>8.3g} +- {U['B']:<8.2g} "
                      f"{L.a:>6.3f} +- {U['a']:<5.3f} {L.b:>6.3f} +- {U['b']:<5.3f} "
                      f"{sl.get('s', math.nan):>5.3f} +- {sl.get('s_sigma', math.nan):<5.3f}")
+    if not cf.laws:
+        lines.append("(no law fitted: the warnings above say why)")
     for mv, lf in cf.laws.items():
         if lf.scale == 1.0:
             basis = "propagated errors (s^2 = 1)"
@@ -451,6 +453,8 @@ def format_tables(cf: CampaignFit) -> str:
     lines.append("")
     lines.append("Table IV (fitted): radius of the weakest body, Eq. 7")
     lines.append(f"{'material':<8} {'v(km/s)':>7} {'R_weak (m)':>20} {'rho (g/cm3)':>12}")
+    if not cf.laws:
+        lines.append("(none: it needs a fitted Eq. 6)")
     for mv, lf in cf.laws.items():
         lines.append(f"{mv[0]:<8} {mv[1] / 1e5:>7.3g} {lf.r_weak / 100:>9.1f} +- {lf.r_weak_sigma / 100:<7.1f} "
                      f"{lf.law.rho:>12.3f}")

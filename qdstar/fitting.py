@@ -37,6 +37,11 @@ Errors of Q0 and B are reported both in ln (``*_sigma_ln``, what is fitted) and 
 leverage-corrected standardised residuals are resampled with replacement, added to the fitted
 curve and refitted N times; its standard deviations are reported alongside.
 
+Identification.  Eq. 6 is fitted only when the data show both branches: a < 0 < b, the fitted
+curve falls at >= 2 of the radii and rises at >= 2, and each exponent's error is finite and below
+its value.  Otherwise (radii on one side of R_weak only) a ValueError gives the slope k of the
+single power law Q ~ R^k that fits them instead.
+
 R_weak (Eq. 7) is a function of theta:
     ln R_weak = (ln B + ln rho + ln b - ln(-a) - ln Q0) / (a - b),
 and its error follows by linear propagation with the analytic gradient (and from the bootstrap).
@@ -98,6 +103,46 @@ def _solve(lnr, lny, rho, sig, theta0):
                         jac=lambda th: _jac(th, lnr, rho, sig), method="lm",
                         xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=20000)
     return res
+
+
+def _one_power_law(lnr, lny, sig):
+    """Weighted least squares ln Q = c + k ln R: (k, 1-sigma of k with the chi^2 scale)."""
+    w = 1.0 / sig**2
+    A = np.column_stack([np.ones_like(lnr), lnr])
+    cov = np.linalg.inv(A.T @ (A * w[:, None]))
+    c, k = cov @ (A.T @ (w * lny))
+    chi2 = float(np.sum(w * (lny - c - k * lnr) ** 2))
+    dof = lnr.size - 2
+    return float(k), float(math.sqrt(cov[1, 1] * (chi2 / dof if dof > 0 else 1.0)))
+
+
+def _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r):
+    """Refuse a fit that is not a falling strength branch plus a rising gravity branch.
+
+    Eq. 6 is identified only if a < 0 < b, the fitted curve falls at two or more of the radii and
+    rises at two or more (each power law has two parameters; radii on both sides of the minimum,
+    R_weak), and (J^T J)^-1 gives each exponent a finite error smaller than its value.  Otherwise a
+    single power law fits the data, and one term's coefficient and exponent are set by a small
+    correction to the other (a step at the last radius, or an exponent of 30) with errors that are
+    not finite or exceed the value.  The message gives that power law's slope.
+    """
+    _, s1, s2 = _model_ln(theta, lnr, rho)
+    a, b = theta[2], theta[3]
+    slope = (a * s1 + b * s2) / (s1 + s2)         # d ln Q / d ln R of the fitted curve
+    n_fall, n_rise = int(np.sum(slope < 0)), int(np.sum(slope > 0))
+    var = np.diag(jtj_inv)
+    determined = bool(np.all(np.isfinite(var) & (var > 0)) and var[2] < a * a and var[3] < b * b)
+    if a < 0.0 < b and n_fall >= 2 and n_rise >= 2 and determined:
+        return
+    k, k_sig = _one_power_law(lnr, lny, sig)
+    side = ("rise" if k > 0 else "fall") if abs(k) > 2.0 * k_sig else "neither rise nor fall clearly"
+    raise ValueError(
+        f"Eq. 6 is not constrained by the thresholds at radius={np.round(r, 3).tolist()} cm: the best fit "
+        f"(a = {a:.3g}, b = {b:.3g}; falling at {n_fall} radii, rising at {n_rise}"
+        f"{'' if determined else ', an exponent not determined'}) is not a falling strength branch plus a "
+        "rising gravity branch, each at >= 2 radii. "
+        f"One power law Q ~ R^k fits them with k = {k:.3f} +- {k_sig:.3f} (they {side} with R); "
+        "radii on both sides of the minimum are needed")
 
 
 def r_weak_gradient(theta, rho):
@@ -262,6 +307,7 @@ def fit_threshold_law(radius, qbar, *, rho: float, sigma=None, sigma_is_ln: bool
         jtj_inv = np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
         jtj_inv = np.full((4, 4), math.nan)
+    _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r)
     if error_scale == "absolute":
         scale = 1.0
     elif dof > 0:

@@ -212,7 +212,8 @@ RESULTS_FILES = sorted(p for p in data_path("reproduction").rglob("*.nc")
 
 @pytest.mark.parametrize("path", RESULTS_FILES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_fit_takes_every_committed_results_file(path, tmp_path, capsys):
-    """In process (cli.main): exit 0, a FIT.nc, no run excluded; Eq. 6 fitted where there are >= 4 radii."""
+    """In process (cli.main): exit 0, a FIT.nc, no run excluded; Eq. 6 fitted where there are >= 4 radii
+    on each side of R_weak, refused with one branch's slope when one side has fewer than two."""
     from qdstar import cli
 
     out = tmp_path / "fit.nc"
@@ -220,19 +221,29 @@ def test_fit_takes_every_committed_results_file(path, tmp_path, capsys):
     fit = xr.open_dataset(out)
     assert fit.attrs["n_runs_excluded"] == 0
     assert fit.attrs["n_runs_fitted"] == xr.open_dataset(path).sizes["run"]
-    n_radii = len({float(x) for x in fit.mean_radius.values[fit.mean_in_law.values == 1]})
+    in_law = fit.mean_in_law.values == 1
     err = capsys.readouterr().err
-    if n_radii >= 4:
-        assert np.all(np.isfinite(fit.Q0.values)) and np.all(np.isfinite(fit.a_sigma.values))
-    elif fit.sizes["law"] == 0:   # fixed-Q studies: no group has the three runs of a parabola
+    for mat, vel in {(m, float(v)) for m, v in zip(fit.mean_material.values[in_law], fit.mean_velocity.values[in_law])}:
+        sel = in_law & (fit.mean_material.values == mat) & (fit.mean_velocity.values == vel)
+        radii = fit.mean_radius.values[sel]
+        law = (fit.law_material.values == mat) & (fit.law_velocity.values == vel)
+        # Table IV's R_weak is 100-200 m for both materials: radii below 100 m are on the strength side
+        n_strength, n_gravity = int(np.sum(radii < 1e4)), int(np.sum(radii >= 1e5))
+        if radii.size >= 4 and min(n_strength, n_gravity) >= 2:
+            assert np.all(np.isfinite(fit.Q0.values[law])) and np.all(np.isfinite(fit.a_sigma.values[law]))
+        elif radii.size >= 4:   # one branch only: refused, with that branch's slope
+            assert np.all(np.isnan(fit.Q0.values[law]))
+            assert f"{mat} {vel / 1e5:g} km/s: Eq. 6 not fitted (Eq. 6 is not constrained" in err and "k = " in err
+    if fit.sizes["law"] == 0:   # fixed-Q studies: no group has the three runs of a parabola
         assert "a Q_D* parabola needs 3: group skipped" in err
-    else:
+    elif len({float(x) for x in fit.mean_radius.values[in_law]}) < 4:
         assert np.all(np.isnan(fit.Q0.values)) and "Eq. 6 needs >= 4" in err
 
 
 def test_exactly_determined_fit_prints_propagated_errors(tmp_path):
-    """Four radii (as the sph demo): 0 degrees of freedom; the errors are the propagated ones, not nan."""
-    recs = synthetic_campaign(published_law("basalt", "3km/s"), radii=(3.0, 3e4, 1e6, 1e7), seed=4)
+    """Four radii, two on each side of R_weak (as the sph demo): 0 degrees of freedom; the errors are the
+    propagated ones, not nan."""
+    recs = synthetic_campaign(published_law("basalt", "3km/s"), radii=(3.0, 300.0, 1e6, 1e7), seed=4)
     p = _write(recs, tmp_path / "four.nc")
     r = qdstar("fit", p, "-o", tmp_path / "fit.nc")
     assert r.returncode == 0, r.stderr

@@ -97,6 +97,31 @@ def test_unconstrained_strength_term_is_a_clear_error():
         fit_threshold_law(r, q, rho=2.7)
 
 
+@pytest.mark.parametrize("radii,side", [((1e5, 3e5, 1e6, 3e6, 1e7), "rise"), ((3.0, 30.0, 300.0, 3e3, 1e4), "fall")])
+def test_one_branch_only_is_refused_with_its_power_law(radii, side):
+    """Radii on one side of the minimum only: Table III's basalt 3 km/s law at 1-100 km (gravity side)
+    or at 3 cm-100 m (strength side), x exp(0.15 N(0,1)).  Eq. 6 is then not identified (one power law
+    fits; a free fit drifts to a > 0 or to a term that is nowhere half the model, with non-finite
+    errors).  It must be a ValueError that says so and gives that power law's slope, which for the
+    gravity side is close to Table III's b and for the strength side close to its a."""
+    law = published_law("basalt", "3km/s")
+    r = np.array(radii)
+    q = law.qdstar(r) * np.exp(0.15 * np.random.default_rng(3).standard_normal(r.size))
+    with pytest.raises(ValueError, match=f"not constrained.*they {side} with R") as exc:
+        fit_threshold_law(r, q, rho=law.rho, sigma=0.15 * q)
+    k = float(str(exc.value).split("k = ")[1].split(" ")[0])
+    assert k == pytest.approx(law.b if side == "rise" else law.a, abs=0.25)
+
+
+def test_both_branches_pass_the_identification_check():
+    """The control: the same noise on all eight of the paper's radii gives a finite fit and errors."""
+    law = published_law("basalt", "3km/s")
+    q = law.qdstar(R) * np.exp(0.15 * np.random.default_rng(3).standard_normal(R.size))
+    fit = fit_threshold_law(R, q, rho=law.rho, sigma=0.15 * q)
+    assert fit.law.a < 0 < fit.law.b
+    assert np.all(np.isfinite(np.diag(fit.cov)))
+
+
 def test_exactly_determined_fit_reports_the_propagated_errors():
     """Four radii, four parameters: chi^2 = 0 and no scatter, but the input errors are known.
 
@@ -104,7 +129,7 @@ def test_exactly_determined_fit_reports_the_propagated_errors():
     theta(ln Qbar): checked against central finite differences of refits, cov = D diag(sigma^2) D^T
     with D_ij = d theta_i / d ln Qbar_j, and likewise for R_weak (Eq. 7)."""
     law = published_law("basalt", "3km/s")
-    r = np.array([3.0, 3e4, 1e6, 1e7])                    # two radii on each side of R_weak
+    r = np.array([3.0, 300.0, 1e6, 1e7])                  # two radii on each side of R_weak (120 m)
     sig_ln = np.array([0.05, 0.08, 0.10, 0.06])           # known 1-sigma errors of ln Qbar
     lny = np.log(law.qdstar(r)) + np.array([0.03, -0.05, 0.04, -0.02])   # not exactly on the law
 
