@@ -210,7 +210,7 @@ class Fracture(_Timed):
         pr = self.params
         damage_rates(p.sigma_eff, self._pl, p.dcube, p.mat, self.E, self.mu, p.cs, p.rho, p.h,
                      p.flaw_start, p.flaw_eps, p.n_active, pr.growth_code, pr.rs_factor, pr.cg_factor,
-                     p.ddcube, p.strain)
+                     p.ddcube, p.strain, pr.cap and pr.cap_rule == "clamp")
         self._toc("rates", t0)
 
     def max_dt(self, p):

@@ -38,6 +38,12 @@ files had been committed, all made with "cbrt": see ``ADDED_KEYS``),
 largest intact fragment and the potential minimum, and the heavier is the remnant; "fragment": the
 fragment whenever it has 10 particles, the rule of results files written before, see
 ``EARLIER_DEFAULTS``; ``sph.analysis.aggregates``, where the reason is measured),
+``damage_cap`` ("clamp": a particle whose damage a predicted state of the step has taken past its
+cap keeps the step's growth rate and the clamp after the step stops it at the cap; "rate": any
+state at or past the cap has a zero rate, which stalls particles just below their cap under the
+midpoint scheme, the rule of results files written before, see ``EARLIER_DEFAULTS``; the
+Fracture module's ``FractureParams.cap_rule``, ``sph.physics.fracture.damage``, where the stall is
+measured),
 ``density_floor`` (1e-3: a particle's density is held at 1e-3 of its material's rho0,
 ``sph.core.integrate.Integrator``; without it one impactor particle thinned out in the debris of a
 3 m head-on impact dragged the step to 1e-7 s and the run stalled; runs in which no particle
@@ -73,12 +79,14 @@ IMPACT_SOLVER = SolverOptions(solid=True, skip_isolated=True, density_floor=1e-3
 #: impact-run keys that are not integrator options: artificial-stress eps (None = off), von Mises
 #: yielding, the bound-aggregate analysis
 IMPACT_ONLY = {"artificial_stress": None, "plastic": True, "gravity_analysis": True, "rho_limit": 0.9,
-               "clamp_negative_energy": True, "growth_law": FractureParams.growth_law, "remnant_seed": "largest"}
+               "clamp_negative_energy": True, "growth_law": FractureParams.growth_law, "remnant_seed": "largest",
+               "damage_cap": FractureParams.cap_rule}
 #: solver keys whose impact default changed after results files had been committed, with the value
 #: those files were made with.  A campaign's fingerprint (``sph.runs.campaign``) names the keys whose
 #: effective value differs from it, so runs of the two rules never share a runs directory; a
 #: campaign file that sets the earlier value resumes its earlier runs.
-EARLIER_DEFAULTS = {"rho_limit": 0.0, "clamp_negative_energy": False, "remnant_seed": "fragment"}
+EARLIER_DEFAULTS = {"rho_limit": 0.0, "clamp_negative_energy": False, "remnant_seed": "fragment",
+                    "damage_cap": "rate"}
 #: solver keys added after results files had been committed, whose default is what those files were
 #: made with: a campaign's fingerprint leaves such a key out when it has its default value, so a
 #: campaign file that sets it to the default keeps the fingerprint of one that does not
@@ -110,7 +118,8 @@ def build(spec: ImpactSpec):
                  for name in scene.materials]
     eps_as = sopt["artificial_stress"]
     modules = solids.solid_modules(list(scene.materials), plastic=bool(sopt["plastic"]),
-                                   fracture_params=FractureParams(growth_law=sopt["growth_law"]),
+                                   fracture_params=FractureParams(growth_law=sopt["growth_law"],
+                                                                  cap_rule=sopt["damage_cap"]),
                                    lithostatic=scene.lithostatic_modules(), artificial_stress=eps_as,
                                    rho_limit=rho_limit)
     kw = {k: v for k, v in sopt.items() if k not in IMPACT_ONLY}

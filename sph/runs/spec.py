@@ -253,7 +253,7 @@ class ImpactSpec:
 
 def check_options(options) -> None:
     """The options checked before any work (the others are checked when the run is built):
-    ``growth_law`` (``sph.physics.fracture.damage.FractureParams``), ``remnant_seed``
+    ``growth_law`` and ``damage_cap`` (``sph.physics.fracture.damage.FractureParams``), ``remnant_seed``
     (``sph.analysis.aggregates.SEED_RULES``) and ``shattered`` (true or false,
     ``sph.setup.impact.build_impact``)."""
     opts = dict(options or ())
@@ -261,6 +261,11 @@ def check_options(options) -> None:
         from sph.physics.fracture.damage import FractureParams
 
         FractureParams(growth_law=opts["growth_law"])
+    if "damage_cap" in opts:
+        from sph.physics.fracture.damage import CAP_RULES
+
+        if opts["damage_cap"] not in CAP_RULES:
+            raise ValueError(f"damage_cap={opts['damage_cap']!r} is not allowed; use one of {', '.join(CAP_RULES)}")
     if "remnant_seed" in opts:
         from sph.analysis.aggregates import SEED_RULES
 

@@ -19,6 +19,19 @@ Evolution (numba kernels, every rate evaluation):
   c_g = 0.4 c_l, c_l = sqrt(c_s^2 + 4 mu / (3 rho)) the local longitudinal sound speed;
 * cap      D <= n_a / n_tot (and D <= 1), applied to D^(1/3) after each step.
 
+The cap and the predicted states (``cap_rule``).  Both schemes evaluate the rates at a predicted
+state (the midpoint scheme at y0 + dt/2 f0, the leapfrog at y0 + dt f0), where D^(1/3) of a growing
+particle may already lie past its cap.  ``"clamp"`` (default): such a particle keeps the rate of
+the step (the one the prediction was made with), and the clamp after the step stops it at the cap;
+a zero rate is given only at the cap itself (D^(1/3) equal to the cap, what the clamp leaves).
+``"rate"`` (the rule of results files written before): any state at or past the cap has a zero
+rate.  Under the midpoint scheme that stalls a particle whose predictor passes the cap (its step
+then adds dt * 0), so it never reaches the cap: on the OpenSPH peer scene (50 km, 5 km/s, 45 deg,
+10,648 particles, t = 20 s) 20 % of the target ended 0-0.06 below its cap of D = 1 (the leapfrog,
+which still advances by half a step: 3.5 %), and the fraction with D > 0.99 was 0.75, 0.68 and
+0.82 at time steps x 1, 1/2 and 1/4 (leapfrog: 0.90 at all three).  Between activations the rate
+is constant, so keeping the step's rate is exact there.
+
 Choices where public codes differ (all parameters of :class:`FractureParams`):
 * ``growth_law`` g(n): ``"cbrt"`` (default) g = n^(1/3);  ``"linear"`` g = n.  An impact run
   chooses it with the solver option ``growth_law`` (``sph.runs.solver``): ``ImpactSpec.options``,
@@ -68,6 +81,7 @@ from sph.physics.principal import max_principal3
 
 __all__ = [
     "FractureParams",
+    "CAP_RULES",
     "weibull_thresholds",
     "assign_flaws",
     "assign_body_flaws",
@@ -79,6 +93,7 @@ __all__ = [
 ]
 
 _GROWTH_LAWS = {"cbrt": 0, "linear": 1}
+CAP_RULES = ("clamp", "rate")
 
 
 @dataclass(frozen=True)
@@ -86,7 +101,8 @@ class FractureParams:
     """Parameters of the damage evolution (see the module docstring for the defaults' reasons).
 
     growth_law : "cbrt" or "linear";  rs_factor : R_s / h (> 0);  cg_factor : c_g / c_l in (0, 1];
-    dt_factor : max change of D^(1/3) per step (> 0);  cap : apply D <= n_a / n_tot.
+    dt_factor : max change of D^(1/3) per step (> 0);  cap : apply D <= n_a / n_tot;
+    cap_rule : "clamp" or "rate", the rate of a predicted state past the cap (module docstring).
     """
 
     growth_law: str = "cbrt"
@@ -94,6 +110,7 @@ class FractureParams:
     cg_factor: float = 0.4
     dt_factor: float = 0.1
     cap: bool = True
+    cap_rule: str = "clamp"
 
     def __post_init__(self):
         if not isinstance(self.growth_law, str) or self.growth_law not in _GROWTH_LAWS:
@@ -104,6 +121,8 @@ class FractureParams:
             raise ValueError(f"cg_factor={self.cg_factor!r} must be in (0, 1]")
         if not (math.isfinite(self.dt_factor) and self.dt_factor > 0):
             raise ValueError(f"dt_factor={self.dt_factor!r} must be a finite number > 0")
+        if not isinstance(self.cap_rule, str) or self.cap_rule not in CAP_RULES:
+            raise ValueError(f"cap_rule={self.cap_rule!r} is not allowed; use one of {', '.join(CAP_RULES)}")
 
     @property
     def growth_code(self) -> int:
@@ -240,27 +259,31 @@ def _count_below(flaw_eps, lo, hi, x):
 @njit(cache=True, parallel=True)
 def damage_rates(sigma_eff, P_lith, dcube, mat, E_mat, mu_mat, cs, rho, h,
                  flaw_start, flaw_eps, n_active, growth_code, rs_factor, cg_factor,
-                 ddcube, strain):
+                 ddcube, strain, keep_past_cap=False):
     """d(D^(1/3))/dt (s^-1) into ``ddcube``, local strain into ``strain``; updates ``n_active``.
 
     sigma_eff (N,3,3) dyn/cm^2 (tension positive); P_lith (N,) dyn/cm^2 overburden (>= 0, size 0 =
     none); dcube (N,) D^(1/3); E_mat, mu_mat (n_mat,) Young's and shear modulus dyn/cm^2
     (E = 0: material does not fracture); cs (N,) cm/s bulk sound speed from the EOS; rho g/cm^3;
     h cm; flaw CSR; growth_code 0 = cbrt, 1 = linear; rs_factor = R_s / h; cg_factor = c_g / c_l.
+    keep_past_cap : cap rule "clamp" (module docstring): a particle past its cap (a predicted state;
+    the clamp after each step leaves D^(1/3) at most at the cap) keeps its ``ddcube`` and ``strain``.
     """
     n = rho.shape[0]
     have_pl = P_lith.shape[0] > 0
     for i in prange(n):
-        ddcube[i] = 0.0
-        strain[i] = 0.0
         k = mat[i]
         E = E_mat[k]
         lo = flaw_start[i]
         hi = flaw_start[i + 1]
         ntot = hi - lo
+        dc = dcube[i]
+        if keep_past_cap and E > 0.0 and ntot > 0 and dc > (n_active[i] / ntot) ** (1.0 / 3.0):
+            continue
+        ddcube[i] = 0.0
+        strain[i] = 0.0
         if E <= 0.0 or ntot == 0:
             continue
-        dc = dcube[i]
         D = dc * dc * dc
         if D >= 1.0:
             continue
