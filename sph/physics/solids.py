@@ -218,7 +218,9 @@ class Fracture(_Timed):
 
     def finish_step(self, p, t, dt):
         t0 = self._tic()
-        damage_cap(p.dcube, p.n_active, p.flaw_start, self.params.cap, p.damage)
+        pr = self.params
+        damage_cap(p.dcube, p.n_active, p.flaw_start, pr.cap, p.damage,
+                   p.ddcube if pr.cap and pr.cap_rule == "clamp" else None)
         self._toc("finish_step", t0)
 
     @property

@@ -61,23 +61,25 @@ def _history(scheme, rule, n_steps=60):
         for _ in range(n_steps):
             t += integ.step(t)
             rows.append((t, p.dcube.copy()))
-    return rows, rate, cap, p
+    return rows, rate, cap, p, integ
 
 
 @pytest.mark.parametrize("scheme", ["midpoint", "leapfrog"])
 def test_damage_follows_the_analytic_line_and_stops_exactly_at_the_cap(scheme):
-    rows, rate, cap, p = _history(scheme, "clamp")
+    rows, rate, cap, p, integ = _history(scheme, "clamp")
     assert np.array_equal(p.n_active, [4, 2])
     for t, dc in rows:
         np.testing.assert_allclose(dc, np.minimum(cap, rate * t), rtol=1e-9, atol=0)
     assert rows[-1][0] > 2.0 * (cap / rate).max()          # well past the time the cap is reached
     assert np.array_equal(rows[-1][1], cap)                  # exactly at the cap, as the clamp leaves it
     assert p.damage[0] == 1.0
+    # at the cap nothing grows: no rate (the leapfrog reuses the last one) and no damage step limit
+    assert np.all(p.ddcube == 0.0) and integ.dt_parts["Fracture"] == np.inf
 
 
 def test_the_earlier_rule_stalls_the_midpoint_scheme_below_the_cap():
     """The control: with cap_rule "rate" the midpoint particle never reaches its cap."""
-    rows, rate, cap, _ = _history("midpoint", "rate")
+    rows, rate, cap, _, _ = _history("midpoint", "rate")
     assert rows[-1][0] > 2.0 * (cap / rate).max()
     gap = cap - rows[-1][1]
     assert np.all(gap > 1e-3), gap                           # measured: 0.010 and 0.008

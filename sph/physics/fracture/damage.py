@@ -22,8 +22,9 @@ Evolution (numba kernels, every rate evaluation):
 The cap and the predicted states (``cap_rule``).  Both schemes evaluate the rates at a predicted
 state (the midpoint scheme at y0 + dt/2 f0, the leapfrog at y0 + dt f0), where D^(1/3) of a growing
 particle may already lie past its cap.  ``"clamp"`` (default): such a particle keeps the rate of
-the step (the one the prediction was made with), and the clamp after the step stops it at the cap;
-a zero rate is given only at the cap itself (D^(1/3) equal to the cap, what the clamp leaves).
+the step (the one the prediction was made with), and the clamp after the step stops it at the cap
+and sets its rate to 0 (the leapfrog reuses the last rates as the next step's first); a zero rate
+is given only at the cap itself (D^(1/3) equal to the cap, what the clamp leaves).
 ``"rate"`` (the rule of results files written before): any state at or past the cap has a zero
 rate.  Under the midpoint scheme that stalls a particle whose predictor passes the cap (its step
 then adds dt * 0), so it never reaches the cap: on the OpenSPH peer scene (50 km, 5 km/s, 45 deg,
@@ -311,8 +312,11 @@ def damage_rates(sigma_eff, P_lith, dcube, mat, E_mat, mu_mat, cs, rho, h,
 
 
 @njit(cache=True, parallel=True)
-def damage_cap(dcube, n_active, flaw_start, apply_cap, damage):
-    """Clamp D^(1/3) to [0, (n_a / n_tot)^(1/3)] (or [0, 1] without the cap); damage = dcube^3."""
+def damage_cap(dcube, n_active, flaw_start, apply_cap, damage, ddcube=None):
+    """Clamp D^(1/3) to [0, (n_a / n_tot)^(1/3)] (or [0, 1] without the cap); damage = dcube^3.
+
+    ``ddcube`` (cap rule "clamp"): the rate of a particle the clamp stopped at its cap is set to 0,
+    the rate of the clamped state (the leapfrog reuses the last rates as the next step's first)."""
     n = dcube.shape[0]
     for i in prange(n):
         ntot = flaw_start[i + 1] - flaw_start[i]
@@ -324,6 +328,8 @@ def damage_cap(dcube, n_active, flaw_start, apply_cap, damage):
             dc = 0.0
         if dc > hi:
             dc = hi
+            if ddcube is not None:
+                ddcube[i] = 0.0
         dcube[i] = dc
         damage[i] = dc * dc * dc
 
