@@ -26,6 +26,10 @@ projectile rule, default solver options and end rule):
   shattered  a pre-shattered target (scene option shattered = true, ``sph.setup.impact``): D = 1 from
              the start, no shear or tensile strength; it asks whether fracture sets the speed
              dependence at all, or the hydrodynamic coupling alone
+  cap_clamp  solver option damage_cap = "clamp" (``sph.physics.fracture.damage``): a predicted state
+             past a particle's damage cap keeps the step's rate.  Every other variant runs with
+             damage_cap = "rate", the rule of the campaigns and of the runs recorded before the
+             default changed, so that their records stay reproducible (``COMMON``)
 
 Every run is appended at once to ``benchmarks/results/sph_speed_ablation.json`` (atomic); a rerun
 skips what is there.  The summary ``benchmarks/results/sph_speed_ablation.md`` is rewritten after
@@ -59,7 +63,10 @@ VARIANTS = {
     "touching": ({"contact": "touching"}, {}, None),
     "seagen": ({"arrangement": "seagen"}, {}, None),
     "shattered": ({"shattered": True}, {}, None),
+    "cap_clamp": ({"damage_cap": "clamp"}, {}, None),
 }
+#: options of every variant unless it sets them: the campaigns' damage rule at the cap
+COMMON = {"damage_cap": "rate"}
 SPEEDS = (3.0e5, 5.0e5)  # cm/s
 
 
@@ -80,7 +87,7 @@ def run_one(variant, v, R, Q, n_target):
     opts, er, n_imp = VARIANTS[variant]
     spec = ImpactSpec.from_Q(Q, material="basalt", impactor_material="basalt", velocity=v,
                              target_radius=R, angle=0.0, n_target=n_target, n_impactor=n_imp, seed=1,
-                             end_rule=replace(EndRule(), **er), options=tuple(sorted(opts.items())))
+                             end_rule=replace(EndRule(), **er), options=tuple(sorted({**COMMON, **opts}.items())))
     row = {"variant": variant, "velocity": v, "target_radius": R, "Q_nominal": Q, "n_target": n_target}
     t0 = time.perf_counter()
     try:
