@@ -48,16 +48,18 @@ def _load() -> list[dict]:
 
 
 def _key(r) -> tuple:
-    return (int(r["n_target"]), int(r["n_impactor"]), str(r["growth_law"]), str(r.get("h_mode", "evolve")))
+    # records made before the damage rule at the cap was an option have the earlier rule, "rate"
+    return (int(r["n_target"]), int(r["n_impactor"]), str(r["growth_law"]), str(r.get("h_mode", "evolve")),
+            str(r.get("damage_cap", "rate")))
 
 
-def run_one(n: int, n_imp: int, law: str, h_mode: str = "evolve") -> dict:
+def run_one(n: int, n_imp: int, law: str, h_mode: str = "evolve", damage_cap: str = "clamp") -> dict:
     from sph.runs.lab import run_lab
 
-    row = {"n_target": n, "n_impactor": n_imp, "growth_law": law, "h_mode": h_mode}
+    row = {"n_target": n, "n_impactor": n_imp, "growth_law": law, "h_mode": h_mode, "damage_cap": damage_cap}
     t0 = time.perf_counter()
     try:
-        r = run_lab(n_target=n, n_impactor=n_imp, h_mode=h_mode, growth_law=law)
+        r = run_lab(n_target=n, n_impactor=n_imp, h_mode=h_mode, growth_law=law, damage_cap=damage_cap)
         keep = ("n_target_particles", "n_impactor_particles", "target_mass", "largest_fragment_fraction",
                 "largest_remnant_fraction", "largest_fragment_speed", "end_time", "n_steps", "end_reason",
                 "wall_time")
@@ -79,16 +81,19 @@ def report(rows: list[dict]) -> str:
          f"Scene (`sph.setup.lab`): {LAB['target_radius']:g} cm basalt sphere, {LAB['impactor_mass']:g} g nylon "
          f"stand-in, {LAB['velocity'] / 1e5:g} km/s, {LAB['angle']:g} deg; default end-of-run rule; "
          "`growth_law` = `FractureParams.growth_law` (`cbrt`: d(D^1/3)/dt = n^(1/3) c_g/R_s, "
-         "`linear`: n c_g/R_s; R_s = 2h).  Wall times on the shared 2-core machine under load.", "",
-         "| N_t | N_p | growth law | h mode | M_lif/M_t | M_lr/M_t | v_lf (m/s) | t_end (us) | steps | end | wall (s) |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
+         "`linear`: n c_g/R_s; R_s = 2h); damage rule at the cap `damage_cap` (`sph.physics.fracture.damage`: "
+         "`rate` the earlier rule, which stalls midpoint particles just below their cap, `clamp` the default).  "
+         "Wall times on the shared 2-core machine under load.", "",
+         "| N_t | N_p | growth law | h mode | damage cap | M_lif/M_t | M_lr/M_t | v_lf (m/s) | t_end (us) | steps | end | wall (s) |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=_key):
         hm = r.get("h_mode", "evolve")
+        dc = r.get("damage_cap", "rate")
         if r.get("error"):
-            L.append(f"| {r['n_target']} | {r['n_impactor']} | {r['growth_law']} | {hm} | failed: {r['error']} "
+            L.append(f"| {r['n_target']} | {r['n_impactor']} | {r['growth_law']} | {hm} | {dc} | failed: {r['error']} "
                      f"| | | | | | {r['wall_total_s']:.0f} |")
             continue
-        L.append(f"| {r['n_target_particles']} | {r['n_impactor_particles']} | {r['growth_law']} | {hm} | "
+        L.append(f"| {r['n_target_particles']} | {r['n_impactor_particles']} | {r['growth_law']} | {hm} | {dc} | "
                  f"{r['largest_fragment_fraction']:.3f} | {r['largest_remnant_fraction']:.3f} | "
                  f"{r['largest_fragment_speed'] / 100:.2f} | {r['end_time'] * 1e6:.1f} | {r['n_steps']} | "
                  f"{r['end_reason']} | {r['wall_time']:.0f} |")
@@ -109,6 +114,8 @@ def main(argv=None):
     ap.add_argument("--laws", nargs="+", default=["cbrt", "linear"], choices=["cbrt", "linear"])
     ap.add_argument("--h-mode", default="evolve", choices=["evolve", "density"],
                     help="solver option h_mode (default evolve, the solver's own default)")
+    ap.add_argument("--damage-cap", default="clamp", choices=["clamp", "rate"],
+                    help="solver option damage_cap (default clamp, the solver's own default)")
     ap.add_argument("--report-only", action="store_true", help="rewrite the .md from the JSON and exit")
     args = ap.parse_args(argv)
     for n in args.n:
@@ -121,9 +128,9 @@ def main(argv=None):
         done = {_key(r) for r in rows}
         for n in args.n:
             for law in args.laws:
-                if (n, args.impactor, law, args.h_mode) in done:
+                if (n, args.impactor, law, args.h_mode, args.damage_cap) in done:
                     continue
-                row = run_one(n, args.impactor, law, args.h_mode)
+                row = run_one(n, args.impactor, law, args.h_mode, args.damage_cap)
                 print(json.dumps({k: v for k, v in row.items() if k != "traceback"}), flush=True)
                 rows = [r for r in _load() if _key(r) != _key(row)] + [row]
                 _atomic(RECORDS, json.dumps(rows, indent=1))
