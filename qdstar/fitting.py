@@ -59,7 +59,7 @@ from scipy.optimize import least_squares, nnls
 
 from .laws import ThresholdLaw
 
-__all__ = ["LawFit", "fit_threshold_law", "r_weak_gradient", "PARAMS", "ERROR_SCALES"]
+__all__ = ["LawFit", "fit_threshold_law", "fit_power_law", "r_weak_gradient", "PARAMS", "ERROR_SCALES"]
 
 PARAMS = ("ln_Q0", "ln_B", "a", "b")
 
@@ -105,15 +105,27 @@ def _solve(lnr, lny, rho, sig, theta0):
     return res
 
 
-def _one_power_law(lnr, lny, sig):
-    """Weighted least squares ln Q = c + k ln R: (k, 1-sigma of k with the chi^2 scale)."""
+def fit_power_law(radius, qbar, sigma_ln=None) -> tuple[float, float, float]:
+    """One power law Q = exp(c) R^k through thresholds ``qbar`` (erg/g) at ``radius`` (cm): weighted
+    least squares in ln Q (weights 1/sigma_ln^2, sigma_ln the 1-sigma errors of ln qbar; 1 if None).
+    Returns (k, sigma_k, c); sigma_k is scaled by chi^2/dof when there is a degree of freedom, and
+    NaN with two radii.  What Eq. 6 reduces to on one side of R_weak (the branch's exponent)."""
+    r = np.asarray(radius, dtype=float)
+    y = np.asarray(qbar, dtype=float)
+    if r.ndim != 1 or r.shape != y.shape or np.unique(r).size < 2:
+        raise ValueError(f"radius={r.tolist()} and qbar need >= 2 distinct radii, one threshold each")
+    if not (np.all(np.isfinite(r) & (r > 0)) and np.all(np.isfinite(y) & (y > 0))):
+        raise ValueError(f"radius={r.tolist()} and qbar={y.tolist()} must be positive and finite")
+    sig = np.ones_like(y) if sigma_ln is None else np.asarray(sigma_ln, dtype=float)
+    lnr, lny = np.log(r), np.log(y)
     w = 1.0 / sig**2
     A = np.column_stack([np.ones_like(lnr), lnr])
     cov = np.linalg.inv(A.T @ (A * w[:, None]))
     c, k = cov @ (A.T @ (w * lny))
-    chi2 = float(np.sum(w * (lny - c - k * lnr) ** 2))
     dof = lnr.size - 2
-    return float(k), float(math.sqrt(cov[1, 1] * (chi2 / dof if dof > 0 else 1.0)))
+    chi2 = float(np.sum(w * (lny - c - k * lnr) ** 2))
+    k_sig = math.sqrt(cov[1, 1] * chi2 / dof) if dof > 0 else math.nan
+    return float(k), k_sig, float(c)
 
 
 def _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r):
@@ -134,7 +146,7 @@ def _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r):
     determined = bool(np.all(np.isfinite(var) & (var > 0)) and var[2] < a * a and var[3] < b * b)
     if a < 0.0 < b and n_fall >= 2 and n_rise >= 2 and determined:
         return
-    k, k_sig = _one_power_law(lnr, lny, sig)
+    k, k_sig, _ = fit_power_law(np.exp(lnr), np.exp(lny), sig)
     side = ("rise" if k > 0 else "fall") if abs(k) > 2.0 * k_sig else "neither rise nor fall clearly"
     raise ValueError(
         f"Eq. 6 is not constrained by the thresholds at radius={np.round(r, 3).tolist()} cm: the best fit "

@@ -33,7 +33,7 @@ import numpy as np
 import xarray as xr
 
 from qdstar.campaign import fit_campaign
-from qdstar.fitting import fit_threshold_law
+from qdstar.fitting import fit_power_law, fit_threshold_law
 from qdstar.laws import published_law
 from qdstar.parabola import fit_threshold, select_runs
 from qdstar.results import GROUP, group_indices, merge_results, read_results, validate
@@ -910,6 +910,40 @@ def speed_ratio_rows(page) -> list[dict]:
                     "ratio": g2.q_dstar / g1.q_dstar if g1.status == g2.status == "done" else None,
                     "ref_ratio": r2.q_dstar / r1.q_dstar if r1 is not None and r2 is not None else None,
                     "paper_ratio": g2.paper_qbar / g1.paper_qbar})
+    return out
+
+
+#: the gravity-regime slopes of section 8 use the done groups from this radius up (cm; Table IV's
+#: R_weak is 100-200 m, so from 1 km the strength term is below ~10 % of Table III's Qbar_D*)
+GRAVITY_FROM = 1.0e5
+
+
+def gravity_slope_rows(page) -> list[dict]:
+    """Per paper-resolution section and angle with >= 3 done groups at R >= GRAVITY_FROM: the slope
+    k of one power law Q_D* ~ R^k through them (``qdstar.fitting.fit_power_law``, weights from the
+    groups' Q_D* errors), the same at the reproduction's resolution where all those radii are done
+    there, and Table III's over the same radii.  Q_D*(v2)/Q_D*(v1) goes as R^(k2 - k1)."""
+    out = []
+    for sec in page.paper_resolution:
+        d = sec.design
+        for angle in d.angles:
+            gs = sorted((g for g in sec.report.groups if g.status == "done" and _same(g.angle, angle)
+                         and g.radius >= GRAVITY_FROM), key=lambda g: g.radius)
+            if len(gs) < 3:
+                continue
+            r = np.array([g.radius for g in gs])
+            q = np.array([g.q_dstar for g in gs])
+            sig = np.array([g.q_dstar_sigma for g in gs]) / q
+            k, k_sig, _ = fit_power_law(r, q, sig if np.all(np.isfinite(sig) & (sig > 0)) else None)
+            refs = [reference_group(page, d.material, d.velocity, g.radius, angle) for g in gs]
+            ref = None
+            if all(g is not None for _, g in refs):
+                rq = np.array([g.q_dstar for _, g in refs])
+                rs = np.array([g.q_dstar_sigma for _, g in refs]) / rq
+                ref = fit_power_law(r, rq, rs if np.all(np.isfinite(rs) & (rs > 0)) else None)[:2]
+            paper = fit_power_law(r, published_law(d.material, d.velocity).qdstar(r))[0]
+            out.append({"material": d.material, "velocity": d.velocity, "angle": angle, "radii": r,
+                        "k": k, "k_sigma": k_sig, "ref": ref, "paper_k": paper})
     return out
 
 

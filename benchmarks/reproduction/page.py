@@ -25,7 +25,7 @@ from . import text as tx
 from .analysis import (PAPER_N_TARGET, CampaignSection, Convergence, GroupRow, Page, aim_rows, aim_shoemaker,
                        convergence_change, grazing, late_time, num, overweight_groups, paper_resolution_rows,
                        parse_md_tables, quoted_points, regime, resolution_verdict, seed_scatter, settings_differences,
-                       speed_ratio_rows, strength_rows)
+                       speed_ratio_rows, strength_rows, gravity_slope_rows)
 from .figures import make_aim_figure, make_angle_figures, make_convergence_figure, make_figures
 from .manifest import rel
 
@@ -270,7 +270,17 @@ def _section8(T, page: Page) -> str:
     return T("section8", campaigns=campaigns,
              main_n_target=page.main.design.n_target, sections="\n\n".join(parts),
              v1=f"{speeds[0] / 1e5:g}", v2=f"{speeds[-1] / 1e5:g}", n_target=secs[0].design.n_target,
-             ratio_rows=_lines(tx.speed_ratio_rows(ratios)))
+             ratio_rows=_lines(tx.speed_ratio_rows(ratios)), slopes=_gravity_slopes(T, page))
+
+
+def _gravity_slopes(T, page: Page) -> str:
+    """The gravity-regime slopes of section 8 (``analysis.gravity_slope_rows``), or a line saying they
+    need three done radii."""
+    rows = gravity_slope_rows(page)
+    if not rows:
+        return T("gravity_slopes_pending")
+    return T("gravity_slopes", n_target=page.paper_resolution[0].design.n_target,
+             main_n_target=page.main.design.n_target, slope_rows=_lines(tx.gravity_slope_rows(rows)))
 
 
 def _convergence_summary(T, conv: Convergence) -> str:

@@ -14,7 +14,8 @@ from qdstar.plots import radius_label
 
 __all__ = ["fmt", "pm", "ratio_range", "f_list", "group_rows", "mean_rows", "law_rows", "table4_rows",
            "angle_law_rows", "single_angle_fit_rows", "convergence_rows", "selection_rows", "aim_rows",
-           "aim_shoemaker_rows", "rule_table", "paper_resolution_rows", "speed_ratio_rows"]
+           "aim_shoemaker_rows", "rule_table", "paper_resolution_rows", "speed_ratio_rows",
+           "gravity_slope_rows"]
 
 rlabel = radius_label
 
@@ -225,3 +226,14 @@ def speed_ratio_rows(rows) -> list[str]:
     return [f"| {r['material']} | {rlabel(r['radius'])} | {r['angle']:g} | {fmt(r['g1'].q_dstar)}{state(r['g1'])} | "
             f"{fmt(r['g2'].q_dstar)}{state(r['g2'])} | {fmt(r['ratio'], '.2f')} | {fmt(r['ref_ratio'], '.2f')} | "
             f"{r['paper_ratio']:.2f} |" for r in rows]
+
+
+def gravity_slope_rows(rows) -> list[str]:
+    """Rows of the gravity-slope table of section 8 (``analysis.gravity_slope_rows``)."""
+    out = []
+    for r in rows:
+        ref = f"{pm(r['ref'][0], r['ref'][1], '.3f')}" if r["ref"] else "-"
+        out.append(f"| {r['material']} | {r['velocity'] / 1e5:g} | {r['angle']:g} | "
+                   f"{rlabel(r['radii'][0])} - {rlabel(r['radii'][-1])} ({r['radii'].size}) | "
+                   f"{pm(r['k'], r['k_sigma'], '.3f')} | {ref} | {r['paper_k']:.3f} |")
+    return out

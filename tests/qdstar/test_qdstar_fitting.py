@@ -180,3 +180,23 @@ def test_bootstrap_progress_bar_counts_the_refits_and_changes_nothing(capsys):
     err = capsys.readouterr().err
     assert "bootstrap basalt 3 km/s" in err and "/30 " in err  # the bar names the law and the number of refits
     np.testing.assert_array_equal(quiet.bootstrap["theta"], shown.bootstrap["theta"])
+
+
+def test_power_law_fit_recovers_a_branch_and_its_error():
+    """Noise-free Q = 5 R^1.3: k and c exact.  With 10 % noise over 200 draws of 5 radii, the
+    reported 1-sigma covers the true k in 55-80 % of them (Student-t with 3 degrees of freedom: 61 %)."""
+    from qdstar.fitting import fit_power_law
+
+    r = np.array([1e5, 3e5, 1e6, 3e6, 1e7])
+    k, k_sig, c = fit_power_law(r, 5.0 * r**1.3)
+    assert k == pytest.approx(1.3, abs=1e-12) and c == pytest.approx(math.log(5.0), abs=1e-9)
+    rng = np.random.default_rng(7)
+    hits = 0
+    for _ in range(200):
+        q = 5.0 * r**1.3 * np.exp(0.1 * rng.standard_normal(r.size))
+        k, k_sig, _ = fit_power_law(r, q, np.full(r.size, 0.1))
+        hits += abs(k - 1.3) <= k_sig
+    assert 0.55 <= hits / 200 <= 0.80, hits
+    assert math.isnan(fit_power_law(r[:2], 5.0 * r[:2] ** 1.3)[1])
+    with pytest.raises(ValueError, match="need >= 2 distinct radii"):
+        fit_power_law(r[:1], r[:1])

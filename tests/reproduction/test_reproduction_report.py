@@ -552,18 +552,19 @@ def test_aim_figure_is_drawn(tmp_path):
     assert "![aim test](aim.png)" in text
 
 
-def _paper_resolution_manifest(tmp_path, speeds=("3km/s", "5km/s")):
+def _paper_resolution_manifest(tmp_path, speeds=("3km/s", "5km/s"), radii=(1.0e5, R10)):
     """Main campaign (Table III, 3 km/s, all angles, 5000) and a two-speed campaign at 42,000
     particles over 1 and 10 km at 0 and 45 deg, each speed made from its own Table III law."""
     from qdstar.results import write_results
     from _reproduction_synthetic import write_design
 
     write_results(_campaign(), tmp_path / "main.nc")
-    pr = synthetic_dataset([PUB, PUB5], radii=(1.0e5, R10), **KW)   # all angles: the same angle shape as main
+    pr = synthetic_dataset([PUB, PUB5], radii=radii, **KW)   # all angles: the same angle shape as main
     write_results(pr, tmp_path / "pr" / "results.nc")
     cfg = tmp_path / "pr.toml"
     cfg.write_text('[campaign]\nname = "pr"\nmode = "qdstar"\nmaterials = ["basalt"]\nimpactor_material = "basalt"\n'
-                   'speeds = ["3km/s", "5km/s"]\nradii = ["1km", "10km"]\nangles = [0, 45]\nn_target = 42000\n'
+                   'speeds = ["3km/s", "5km/s"]\nradii = [' + ", ".join(f'"{r / 1e5:g}km"' for r in radii) + ']\n'
+                   'angles = [0, 45]\nn_target = 42000\n'
                    'seeds = [1]\n\n[driver]\nmax_runs = 8\nf_window = [0.3, 0.7]\n')
     main_cfg = write_design(tmp_path / "main.toml", DESIGN)
     entries = [{"name": "main", "kind": "main", "config": str(main_cfg), "results": str(tmp_path / "main.nc"),
@@ -598,6 +599,29 @@ def test_paper_resolution_section_sets_each_speed_beside_the_reproduction(tmp_pa
     assert "section 8.1: basalt 3 km/s at the paper's resolution (42000 target particles)" in text
     assert f"| basalt | 10 km | 0 | {ratios[1]['g1'].q_dstar:.3g} | {ratios[1]['g2'].q_dstar:.3g} | " \
            f"{ratios[1]['ratio']:.2f} | - | {ratios[1]['paper_ratio']:.2f} |" in text
+
+
+def test_gravity_slopes_recover_each_speeds_law_and_need_three_radii(tmp_path):
+    """Three gravity-regime radii per speed, each speed from its own Table III law: the slope of one
+    power law through the groups' Q_D* is that law's over the same radii (the angle factor does not
+    depend on R) within the synthetic noise; with two radii (the manifest above) there is none."""
+    radii = (1.0e5, R10, 1.0e7)
+    page = an.analyse_page(_paper_resolution_manifest(tmp_path, radii=radii))
+    rows = an.gravity_slope_rows(page)
+    assert [(r["velocity"], r["angle"]) for r in rows] == [(3.0e5, 0.0), (3.0e5, 45.0), (5.0e5, 0.0), (5.0e5, 45.0)]
+    from qdstar.fitting import fit_power_law
+
+    for r in rows:
+        law = PUB if r["velocity"] == 3.0e5 else PUB5
+        truth = fit_power_law(np.array(radii), law.qdstar(np.array(radii)))[0]
+        assert r["paper_k"] == pytest.approx(truth, abs=1e-12)
+        assert r["k"] == pytest.approx(truth, abs=max(0.05, 3 * r["k_sigma"]))
+        assert r["ref"] is None or r["velocity"] == 3.0e5
+    text = pg.write(page, tmp_path / "out", "cmd", figures=False).read_text()
+    assert f"| basalt | 3 | 0 | 1 km - 100 km (3) | {rows[0]['k']:.3f} +- " in text
+    two = an.analyse_page(_paper_resolution_manifest(tmp_path / "two"))
+    assert an.gravity_slope_rows(two) == []
+    assert "needs three done groups from 1 km up" in pg.write(two, tmp_path / "out2", "cmd", figures=False).read_text()
 
 
 def test_a_speed_the_campaign_does_not_have_is_refused(tmp_path):
