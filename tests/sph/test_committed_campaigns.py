@@ -23,7 +23,13 @@ CAMPAIGNS = {  # data folder -> the campaign file that wrote it
     "resolution_study": "resolution_study_5k_10k.toml",
     "seed_rule_300m": "reproduction_seed_rule_300m.toml",
     "paper_resolution": "paper_resolution_basalt.toml",
+    "cap_rule": "reproduction_cap_rule.toml",
 }
+
+
+def test_every_data_folder_with_run_files_is_checked():
+    folders = {p.parent.name for p in (ROOT / "data" / "reproduction").glob("*/runs") if any(p.glob("*.nc"))}
+    assert folders <= set(CAMPAIGNS), sorted(folders - set(CAMPAIGNS))
 
 
 @pytest.mark.parametrize("folder", sorted(CAMPAIGNS))
