@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from .fitting import PARAMS, fit_threshold_law
+from .fitting import PARAMS, OneBranchError, fit_threshold_law
 from .parabola import fit_threshold, select_runs
 from .remnant import fit_ejection_speed, fit_slope, fit_slope_groups
 from .results import GROUP, exclude_invalid_runs, group_indices, validate
@@ -55,6 +55,8 @@ class CampaignFit:
     dataset: xr.Dataset
     thresholds: list = field(default_factory=list)   # (key, ThresholdFit)
     laws: dict = field(default_factory=dict)         # (material, velocity) -> LawFit
+    branches: dict = field(default_factory=dict)     # (material, velocity) -> (k, k_sigma) where Eq. 6 is
+                                                     # not constrained (one branch: Q ~ R^k)
     slopes: dict = field(default_factory=dict)       # (material, velocity) -> SlopeFit
     ejection: dict = field(default_factory=dict)     # (material, velocity) -> Dataset
     messages: list = field(default_factory=list)
@@ -261,6 +263,9 @@ def fit_campaign(results: xr.Dataset, *, method: str = DEFAULT_METHOD, f_sigma: 
                                                  bootstrap=bootstrap, seed=seed, material=mv[0], velocity=mv[1],
                                                  s=sl["s"] if np.isfinite(sl["s"]) else None,
                                                  progress=progress)
+            except OneBranchError as exc:
+                out.branches[mv] = (exc.k, exc.k_sigma)
+                out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: Eq. 6 not fitted ({exc})")
             except ValueError as exc:
                 out.messages.append(f"{mv[0]} {mv[1] / 1e5:g} km/s: Eq. 6 not fitted ({exc})")
         out.ejection[mv] = fit_ejection_speed(radii_all[idx], f_all[idx],
@@ -362,6 +367,11 @@ def _to_dataset(results, out: CampaignFit, means, laws_keys, method, f_sigma, ru
         "law_n_target_max": ("law", np.array([max([m[7] for m in means if m[0] == mv and m[8]], default=-1)
                                               for mv in lk], dtype=np.int64),
                              A("1", "largest n_target_particles among the means in the Eq. 6 fit")),
+        "branch_k": ("law", np.array([out.branches.get(mv, (math.nan, math.nan))[0] for mv in lk]),
+                     A("1", "exponent k of one power law Qbar_D* ~ R^k through the means where Eq. 6 is not "
+                            "constrained (radii on one side of R_weak; NaN where Eq. 6 is fitted)")),
+        "branch_k_sigma": ("law", np.array([out.branches.get(mv, (math.nan, math.nan))[1] for mv in lk]),
+                           A("1", "1-sigma error of branch_k")),
         "rho": lawvar(lambda lf, mv: lf.law.rho, "g cm-3", "target density in Eq. 6 (from the runs)"),
         "r_weak": lawvar(lambda lf, mv: lf.r_weak, "cm", "radius of the weakest body, Eq. 7"),
         "r_weak_sigma": lawvar(lambda lf, mv: lf.r_weak_sigma, "cm", "1-sigma error of r_weak"),
@@ -440,7 +450,10 @@ def format_tables(cf: CampaignFit) -> str:
         lines.append(f"{mv[0]:<8} {mv[1] / 1e5:>7.3g} {L.Q0:>10.3e} +- {U['Q0']:<8.2e} {L.B:>8.3g} +- {U['B']:<8.2g} "
                      f"{L.a:>6.3f} +- {U['a']:<5.3f} {L.b:>6.3f} +- {U['b']:<5.3f} "
                      f"{sl.get('s', math.nan):>5.3f} +- {sl.get('s_sigma', math.nan):<5.3f}")
-    if not cf.laws:
+    for mv, (k, k_sig) in cf.branches.items():
+        lines.append(f"{mv[0]:<8} {mv[1] / 1e5:>7.3g}   one branch only (radii on one side of R_weak): "
+                     f"Qbar_D* ~ R^k, k = {k:.3f} +- {k_sig:.3f}")
+    if not cf.laws and not cf.branches:
         lines.append("(no law fitted: the warnings above say why)")
     for mv, lf in cf.laws.items():
         if lf.scale == 1.0:

@@ -335,6 +335,10 @@ def _cmd_fit(args) -> int:
                  "dof": lf.dof, "determination": lf.determination, "shoemaker_method": args.method,
                  "sigma": {k: float(x) for k, x in lf.law.uncertainties.items()}}
             out.append(d)
+        for (m, v), (k, k_sig) in cf.branches.items():
+            out.append({"material": m, "velocity_kms": v / 1e5, "Q0": None, "branch_k": k, "branch_k_sigma": k_sig,
+                        "determination": "one branch only (radii on one side of R_weak)",
+                        "shoemaker_method": args.method})
         print(json.dumps(out, indent=2))
     else:
         _print_thresholds(cf)

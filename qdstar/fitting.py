@@ -39,8 +39,8 @@ curve and refitted N times; its standard deviations are reported alongside.
 
 Identification.  Eq. 6 is fitted only when the data show both branches: a < 0 < b, the fitted
 curve falls at >= 2 of the radii and rises at >= 2, and each exponent's error is finite and below
-its value.  Otherwise (radii on one side of R_weak only) a ValueError gives the slope k of the
-single power law Q ~ R^k that fits them instead.
+its value.  Otherwise (radii on one side of R_weak only) :class:`OneBranchError` (a ValueError)
+gives the slope k of the single power law Q ~ R^k that fits them instead.
 
 R_weak (Eq. 7) is a function of theta:
     ln R_weak = (ln B + ln rho + ln b - ln(-a) - ln Q0) / (a - b),
@@ -59,7 +59,8 @@ from scipy.optimize import least_squares, nnls
 
 from .laws import ThresholdLaw
 
-__all__ = ["LawFit", "fit_threshold_law", "fit_power_law", "r_weak_gradient", "PARAMS", "ERROR_SCALES"]
+__all__ = ["LawFit", "OneBranchError", "fit_threshold_law", "fit_power_law", "r_weak_gradient", "PARAMS",
+           "ERROR_SCALES"]
 
 PARAMS = ("ln_Q0", "ln_B", "a", "b")
 
@@ -128,6 +129,15 @@ def fit_power_law(radius, qbar, sigma_ln=None) -> tuple[float, float, float]:
     return float(k), k_sig, float(c)
 
 
+class OneBranchError(ValueError):
+    """Eq. 6 is not constrained: the thresholds lie on one side of R_weak.  ``k`` and ``k_sigma`` are
+    the exponent of one power law Q ~ R^k through them and its 1-sigma error (:func:`fit_power_law`)."""
+
+    def __init__(self, message: str, k: float, k_sigma: float):
+        super().__init__(message)
+        self.k, self.k_sigma = k, k_sigma
+
+
 def _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r):
     """Refuse a fit that is not a falling strength branch plus a rising gravity branch.
 
@@ -148,13 +158,13 @@ def _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r):
         return
     k, k_sig, _ = fit_power_law(np.exp(lnr), np.exp(lny), sig)
     side = ("rise" if k > 0 else "fall") if abs(k) > 2.0 * k_sig else "neither rise nor fall clearly"
-    raise ValueError(
+    raise OneBranchError(
         f"Eq. 6 is not constrained by the thresholds at radius={np.round(r, 3).tolist()} cm: the best fit "
         f"(a = {a:.3g}, b = {b:.3g}; falling at {n_fall} radii, rising at {n_rise}"
         f"{'' if determined else ', an exponent not determined'}) is not a falling strength branch plus a "
         "rising gravity branch, each at >= 2 radii. "
         f"One power law Q ~ R^k fits them with k = {k:.3f} +- {k_sig:.3f} (they {side} with R); "
-        "radii on both sides of the minimum are needed")
+        "radii on both sides of the minimum are needed", k, k_sig)
 
 
 def r_weak_gradient(theta, rho):

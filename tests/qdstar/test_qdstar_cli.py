@@ -231,8 +231,10 @@ def test_fit_takes_every_committed_results_file(path, tmp_path, capsys):
         n_strength, n_gravity = int(np.sum(radii < 1e4)), int(np.sum(radii >= 1e5))
         if radii.size >= 4 and min(n_strength, n_gravity) >= 2:
             assert np.all(np.isfinite(fit.Q0.values[law])) and np.all(np.isfinite(fit.a_sigma.values[law]))
-        elif radii.size >= 4:   # one branch only: refused, with that branch's slope
+            assert np.all(np.isnan(fit.branch_k.values[law]))
+        elif radii.size >= 4:   # one branch only: refused, with that branch's slope in FIT.nc
             assert np.all(np.isnan(fit.Q0.values[law]))
+            assert np.all(np.isfinite(fit.branch_k.values[law])) and np.all(fit.branch_k_sigma.values[law] > 0)
             assert f"{mat} {vel / 1e5:g} km/s: Eq. 6 not fitted (Eq. 6 is not constrained" in err and "k = " in err
     if fit.sizes["law"] == 0:   # fixed-Q studies: no group has the three runs of a parabola
         assert "a Q_D* parabola needs 3: group skipped" in err
