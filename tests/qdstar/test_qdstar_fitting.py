@@ -109,8 +109,12 @@ def test_one_branch_only_is_refused_with_its_power_law(radii, side):
     q = law.qdstar(r) * np.exp(0.15 * np.random.default_rng(3).standard_normal(r.size))
     with pytest.raises(ValueError, match=f"not constrained.*they {side} with R") as exc:
         fit_threshold_law(r, q, rho=law.rho, sigma=0.15 * q)
-    k = float(str(exc.value).split("k = ")[1].split(" ")[0])
-    assert k == pytest.approx(law.b if side == "rise" else law.a, abs=0.25)
+    from qdstar.fitting import OneBranchError, fit_power_law
+
+    assert isinstance(exc.value, OneBranchError)
+    assert f"k = {exc.value.k:.3f} +- {exc.value.k_sigma:.3f}" in str(exc.value)
+    assert exc.value.k == pytest.approx(fit_power_law(r, q, np.full(r.size, 0.15))[0], abs=1e-12)
+    assert exc.value.k == pytest.approx(law.b if side == "rise" else law.a, abs=0.25)
 
 
 def test_both_branches_pass_the_identification_check():
