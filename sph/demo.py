@@ -11,7 +11,9 @@
 3. prints and writes ``DIR/summary.md``: Q_D*(45 deg) per radius with its uncertainty, M_lif*/M_t,
    the runs used, and the ratio to Table III's angle-averaged Qbar_D*(R).
 
-Rerunning resumes (finished runs are not redone); delete DIR to start afresh.  ``--synthetic``
+Rerunning resumes (finished runs are not redone); runs made with other settings (an earlier
+demo, or earlier solver defaults) are moved to ``DIR/runs.earlier-<fingerprint>`` and the demo starts
+afresh; delete DIR to start afresh yourself.  ``--synthetic``
 replaces SPH by the synthetic runner (seconds; checks the plumbing only).  At 1000 particles the
 thresholds are rough: this shows the pipeline end to end, not converged numbers.
 """
@@ -47,6 +49,28 @@ def _summary(qd, wall: float, synthetic: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _set_aside_other_runs(runs: Path, fingerprint: str) -> Path | None:
+    """Rename the demo's runs directory (to ``runs.earlier-<fingerprint>``, kept, not deleted) if any of
+    its run files was made with other settings, which a resume refuses; return the new path or None."""
+    from sph.runs.campaign import read_run_file
+
+    if not runs.is_dir():
+        return None
+    for path in sorted(runs.glob("*.nc")):
+        try:
+            other = read_run_file(path)[1].get("campaign_fingerprint")
+        except (ValueError, OSError):
+            continue             # an unreadable file: the campaign's own message names it
+        if other != fingerprint:
+            target = runs.with_name(f"runs.earlier-{other}")
+            k = 1
+            while target.exists():
+                target, k = runs.with_name(f"runs.earlier-{other}-{k}"), k + 1
+            runs.rename(target)
+            return target
+    return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sph.demo", description=__doc__.split("\n\n")[0])
     ap.add_argument("--output", default="demo_output", help="output directory (default demo_output)")
@@ -65,6 +89,10 @@ def main(argv=None) -> int:
         camp.runner = {"kind": "synthetic", "model": "logistic", "scale": 1.5, "noise": 0.02}
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
+    moved = _set_aside_other_runs(out / "runs", camp.fingerprint)
+    if moved is not None:
+        print(f"sph: note: {out}/runs held runs of other settings (an earlier version of the demo or of the "
+              f"solver's defaults); moved to {moved}/, the demo starts afresh", file=sys.stderr)
     print(f"campaign {camp.name}: {len(camp.groups)} Q_D* groups -> {out}/results.nc", file=sys.stderr)
     t0 = time.perf_counter()
     res = run_campaign(camp, out / "results.nc", executor="serial" if args.serial else "dask",
