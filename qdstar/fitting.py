@@ -143,7 +143,9 @@ def _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r):
 
     Eq. 6 is identified only if a < 0 < b, the fitted curve falls at two or more of the radii and
     rises at two or more (each power law has two parameters; radii on both sides of the minimum,
-    R_weak), and (J^T J)^-1 gives each exponent a finite error smaller than its value.  Otherwise a
+    R_weak), and (J^T J)^-1 gives each exponent a finite error smaller than its value (the propagated
+    errors of the given sigma, unscaled; without sigma those of an error of 1 in ln Q, which is
+    conservative: the reported errors are scaled by the scatter).  Otherwise a
     single power law fits the data, and one term's coefficient and exponent are set by a small
     correction to the other (a step at the last radius, or an exponent of 30) with errors that are
     not finite or exceed the value.  The message gives that power law's slope.
