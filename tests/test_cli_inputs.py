@@ -290,7 +290,8 @@ def test_lock_of_a_killed_campaign_is_taken_over(tmp_path):
     assert not lock.exists() and held._fd is None
 
 
-@pytest.mark.parametrize("executor", ["serial", "dask"])
+# the dask variant (its own cluster start-up, ~35 s) runs in make verify; the serial one in make test
+@pytest.mark.parametrize("executor", ["serial", pytest.param("dask", marks=pytest.mark.verify)])
 def test_ctrl_c_stops_with_one_line_and_resumes(tmp_path, executor):
     extra = "sleep = 2.0\n" + ("[cluster]\nn_workers = 1\n" if executor == "dask" else "")
     toml = write_campaign(tmp_path, extra)

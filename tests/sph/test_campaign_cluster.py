@@ -301,7 +301,9 @@ def test_scheduler_and_workers_as_processes_give_the_local_results(tmp_path, loc
     xr.testing.assert_identical(a, b)
 
 
-@pytest.mark.parametrize("scaling", ["minimum_jobs = 0\nmaximum_jobs = 1", "jobs = 1"], ids=["adaptive", "fixed"])
+# the adaptive variant (~17 s) runs in make verify; the fixed one in make test
+@pytest.mark.parametrize("scaling", [pytest.param("minimum_jobs = 0\nmaximum_jobs = 1", marks=pytest.mark.verify),
+                                     "jobs = 1"], ids=["adaptive", "fixed"])
 def test_slurm_engine_through_stand_in_sbatch_gives_the_local_results(tmp_path, local_results, scaling):
     """engine = "slurm" end to end: dask-jobqueue's SLURMCluster in the campaign process, jobs
     (adaptive or a fixed number) submitted with a stand-in sbatch that runs the job script here.  The first job is ended
