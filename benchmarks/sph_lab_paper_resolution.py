@@ -29,6 +29,8 @@ from pathlib import Path
 
 from qdstar.atomic import write_text as _atomic
 
+from benchmarks._cap_rule import NOTE as CAP_NOTE, add_option as add_cap_option, rule_of
+
 HERE = Path(__file__).resolve().parent
 RECORDS = HERE / "results" / "sph_lab_paper_resolution.json"
 SUMMARY = HERE / "results" / "sph_lab_paper_resolution.md"
@@ -48,12 +50,11 @@ def _load() -> list[dict]:
 
 
 def _key(r) -> tuple:
-    # records made before the damage rule at the cap was an option have the earlier rule, "rate"
     return (int(r["n_target"]), int(r["n_impactor"]), str(r["growth_law"]), str(r.get("h_mode", "evolve")),
-            str(r.get("damage_cap", "rate")))
+            rule_of(r))
 
 
-def run_one(n: int, n_imp: int, law: str, h_mode: str = "evolve", damage_cap: str = "clamp") -> dict:
+def run_one(n: int, n_imp: int, law: str, h_mode: str, damage_cap: str) -> dict:
     from sph.runs.lab import run_lab
 
     row = {"n_target": n, "n_impactor": n_imp, "growth_law": law, "h_mode": h_mode, "damage_cap": damage_cap}
@@ -81,14 +82,13 @@ def report(rows: list[dict]) -> str:
          f"Scene (`sph.setup.lab`): {LAB['target_radius']:g} cm basalt sphere, {LAB['impactor_mass']:g} g nylon "
          f"stand-in, {LAB['velocity'] / 1e5:g} km/s, {LAB['angle']:g} deg; default end-of-run rule; "
          "`growth_law` = `FractureParams.growth_law` (`cbrt`: d(D^1/3)/dt = n^(1/3) c_g/R_s, "
-         "`linear`: n c_g/R_s; R_s = 2h); damage rule at the cap `damage_cap` (`sph.physics.fracture.damage`: "
-         "`rate` the earlier rule, which stalls midpoint particles just below their cap, `clamp` the default).  "
+         "`linear`: n c_g/R_s; R_s = 2h); 'damage cap': the " + CAP_NOTE + ".  "
          "Wall times on the shared 2-core machine under load.", "",
          "| N_t | N_p | growth law | h mode | damage cap | M_lif/M_t | M_lr/M_t | v_lf (m/s) | t_end (us) | steps | end | wall (s) |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=_key):
         hm = r.get("h_mode", "evolve")
-        dc = r.get("damage_cap", "rate")
+        dc = rule_of(r)
         if r.get("error"):
             L.append(f"| {r['n_target']} | {r['n_impactor']} | {r['growth_law']} | {hm} | {dc} | failed: {r['error']} "
                      f"| | | | | | {r['wall_total_s']:.0f} |")
@@ -114,8 +114,7 @@ def main(argv=None):
     ap.add_argument("--laws", nargs="+", default=["cbrt", "linear"], choices=["cbrt", "linear"])
     ap.add_argument("--h-mode", default="evolve", choices=["evolve", "density"],
                     help="solver option h_mode (default evolve, the solver's own default)")
-    ap.add_argument("--damage-cap", default="clamp", choices=["clamp", "rate"],
-                    help="solver option damage_cap (default clamp, the solver's own default)")
+    add_cap_option(ap)
     ap.add_argument("--report-only", action="store_true", help="rewrite the .md from the JSON and exit")
     args = ap.parse_args(argv)
     for n in args.n:

@@ -26,6 +26,8 @@ import traceback
 from dataclasses import replace
 from pathlib import Path
 
+from benchmarks._cap_rule import NOTE as CAP_NOTE, add_option as add_cap_option, rule_of
+
 HERE = Path(__file__).resolve().parent
 RECORDS = HERE / "results" / "sph_scheme_timestep.json"
 SUMMARY = HERE / "results" / "sph_scheme_timestep.md"
@@ -39,14 +41,9 @@ RUNS = (("midpoint", 1.0), ("leapfrog", 1.0), ("midpoint", 0.5), ("leapfrog", 0.
 REFERENCE = ("midpoint", 0.25)
 
 
-def _rule(r):
-    """The damage rule at the cap of a record (records made before the option: the earlier rule)."""
-    return r.get("damage_cap", "rate")
-
-
 def _key(r):
     return (r["radius"], int(r["speed"]), int(r["angle"]), r["scheme"], float(r["dt_scale"]), int(r["seed"]),
-            int(r["n_target"]), float(r["crossings"]), _rule(r))
+            int(r["n_target"]), float(r["crossings"]), rule_of(r))
 
 
 def _load():
@@ -59,7 +56,7 @@ def _save(rows):
     tmp.replace(RECORDS)
 
 
-def run_one(radius, speed, angle, scheme, s, seed, n_target, crossings, damage_cap="clamp"):
+def run_one(radius, speed, angle, scheme, s, seed, n_target, crossings, damage_cap):
     from qdstar.units import parse_quantity
     from sph.runs.driver import guess_qdstar
     from sph.runs.end_rule import EndRule
@@ -98,11 +95,10 @@ def report(rows):
              "Basalt on basalt at Q = the first guess of Q_D*, 2000 target particles, one fixed end time (crossing "
              "times in the table), one thread.  s scales the three time-step factors of the impact default "
              "(courant, accel_courant, density_courant).  Reference: the midpoint scheme at s = 1/4.  "
-             "f = M_lr/M_t; v_lr in m/s; 'df' = f - f_ref, 'dv' = v_lr - v_lr_ref.  One section per damage rule "
-             "at the cap (solver option `damage_cap`, `sph.physics.fracture.damage`): `rate` is the earlier rule, "
-             "which stalls midpoint particles just below their cap; `clamp` is the default.", ""]
-    for rule in sorted({_rule(r) for r in rows}, reverse=True):
-        lines += _section([r for r in rows if _rule(r) == rule], rule)
+             "f = M_lr/M_t; v_lr in m/s; 'df' = f - f_ref, 'dv' = v_lr - v_lr_ref.  One section per "
+             f"{CAP_NOTE}.", ""]
+    for rule in sorted({rule_of(r) for r in rows}, reverse=True):
+        lines += _section([r for r in rows if rule_of(r) == rule], rule)
     SUMMARY.write_text("\n".join(lines) + "\n")
 
 
@@ -156,8 +152,7 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--crossings", type=float, default=4.0)
     ap.add_argument("--report-only", action="store_true")
-    ap.add_argument("--damage-cap", default="clamp", choices=["clamp", "rate"],
-                    help="the damage rule at the cap of the new runs (sph.physics.fracture.damage)")
+    add_cap_option(ap)
     args = ap.parse_args(argv)
     if args.n_target < 200 or not args.crossings > 0 or any(s < 1 for s in args.seeds):
         ap.error(f"--n-target {args.n_target}, --crossings {args.crossings}, --seeds {args.seeds}: "

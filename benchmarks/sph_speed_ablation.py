@@ -48,6 +48,8 @@ from pathlib import Path
 from qdstar.atomic import write_text as _atomic
 from qdstar.units import parse_quantity
 
+from benchmarks._cap_rule import EARLIER as EARLIER_CAP_RULE
+
 HERE = Path(__file__).resolve().parent
 RECORDS = HERE / "results" / "sph_speed_ablation.json"
 SUMMARY = HERE / "results" / "sph_speed_ablation.md"
@@ -66,7 +68,7 @@ VARIANTS = {
     "cap_clamp": ({"damage_cap": "clamp"}, {}, None),
 }
 #: options of every variant unless it sets them: the campaigns' damage rule at the cap
-COMMON = {"damage_cap": "rate"}
+COMMON = {"damage_cap": EARLIER_CAP_RULE}
 SPEEDS = (3.0e5, 5.0e5)  # cm/s
 
 

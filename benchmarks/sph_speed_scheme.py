@@ -24,6 +24,8 @@ import time
 import traceback
 from pathlib import Path
 
+from benchmarks._cap_rule import NOTE as CAP_NOTE, add_option as add_cap_option, rule_of
+
 HERE = Path(__file__).resolve().parent
 RECORDS = HERE / "results" / "sph_speed_scheme.json"
 SUMMARY = HERE / "results" / "sph_speed_scheme.md"
@@ -51,16 +53,11 @@ def _load_all():
     return list(rows.values())
 
 
-def _rule(r):
-    """The damage rule at the cap of a record (records made before the option: the earlier rule)."""
-    return r.get("damage_cap", "rate")
-
-
 def _key(r):
-    return (r["radius"], int(r["speed"]), int(r["angle"]), r["scheme"], int(r["seed"]), int(r["n_target"]), _rule(r))
+    return (r["radius"], int(r["speed"]), int(r["angle"]), r["scheme"], int(r["seed"]), int(r["n_target"]), rule_of(r))
 
 
-def run_one(radius, speed, angle, scheme, seed, n_target, damage_cap="clamp"):
+def run_one(radius, speed, angle, scheme, seed, n_target, damage_cap):
     from qdstar.units import parse_quantity
     from sph.runs.driver import guess_qdstar
     from sph.runs.run import run_impact
@@ -98,11 +95,10 @@ def report(rows):
          "Basalt on basalt at Q = the first guess of Q_D* (Table III law x angle factor); f = M_lr/M_t, "
          "f_lif = M_lif/M_t, v_lr in m/s; 'seed' columns: |seed 1 - seed 2| of the midpoint scheme (the "
          "scatter a scheme difference is judged against); 'steps' midpoint / leapfrog (seed 1); "
-         "'cost' = leapfrog wall / midpoint wall (seed 1, one thread, loaded machine).  One table per damage "
-         "rule at the cap (solver option `damage_cap`, `sph.physics.fracture.damage`): `rate` is the earlier "
-         "rule, which stalls midpoint particles just below their cap; `clamp` is the default.", ""]
-    for rule in sorted({_rule(r) for r in rows}, reverse=True):
-        L += _table([r for r in rows if _rule(r) == rule], rule)
+         "'cost' = leapfrog wall / midpoint wall (seed 1, one thread, loaded machine).  One table per "
+         f"{CAP_NOTE}.", ""]
+    for rule in sorted({rule_of(r) for r in rows}, reverse=True):
+        L += _table([r for r in rows if rule_of(r) == rule], rule)
     return "\n".join(L) + "\n"
 
 
@@ -155,8 +151,7 @@ def main(argv=None):
                     "records in sph_speed_scheme.partK.json; --merge joins them")
     ap.add_argument("--merge", action="store_true", help="write every part's records into the main file")
     ap.add_argument("--report-only", action="store_true")
-    ap.add_argument("--damage-cap", default="clamp", choices=["clamp", "rate"],
-                    help="the damage rule at the cap of the new runs (sph.physics.fracture.damage)")
+    add_cap_option(ap)
     ap.add_argument("--scenes", nargs="+", metavar="R/v/angle", help="a subset of the scenes, e.g. 3m/3/45")
     args = ap.parse_args(argv)
     if args.n_target < 200:

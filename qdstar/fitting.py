@@ -138,7 +138,7 @@ class OneBranchError(ValueError):
         self.k, self.k_sigma = k, k_sigma
 
 
-def _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r):
+def _check_two_branches(theta, jtj_inv, r, y, sig, rho):
     """Refuse a fit that is not a falling strength branch plus a rising gravity branch.
 
     Eq. 6 is identified only if a < 0 < b, the fitted curve falls at two or more of the radii and
@@ -150,7 +150,7 @@ def _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r):
     correction to the other (a step at the last radius, or an exponent of 30) with errors that are
     not finite or exceed the value.  The message gives that power law's slope.
     """
-    _, s1, s2 = _model_ln(theta, lnr, rho)
+    _, s1, s2 = _model_ln(theta, np.log(r), rho)
     a, b = theta[2], theta[3]
     slope = (a * s1 + b * s2) / (s1 + s2)         # d ln Q / d ln R of the fitted curve
     n_fall, n_rise = int(np.sum(slope < 0)), int(np.sum(slope > 0))
@@ -158,7 +158,7 @@ def _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r):
     determined = bool(np.all(np.isfinite(var) & (var > 0)) and var[2] < a * a and var[3] < b * b)
     if a < 0.0 < b and n_fall >= 2 and n_rise >= 2 and determined:
         return
-    k, k_sig, _ = fit_power_law(np.exp(lnr), np.exp(lny), sig)
+    k, k_sig, _ = fit_power_law(r, y, sig)
     side = ("rise" if k > 0 else "fall") if abs(k) > 2.0 * k_sig else "neither rise nor fall clearly"
     raise OneBranchError(
         f"Eq. 6 is not constrained by the thresholds at radius={np.round(r, 3).tolist()} cm: the best fit "
@@ -331,7 +331,7 @@ def fit_threshold_law(radius, qbar, *, rho: float, sigma=None, sigma_is_ln: bool
         jtj_inv = np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
         jtj_inv = np.full((4, 4), math.nan)
-    _check_two_branches(theta, jtj_inv, lnr, lny, sig, rho, r)
+    _check_two_branches(theta, jtj_inv, r, y, sig, rho)
     if error_scale == "absolute":
         scale = 1.0
     elif dof > 0:

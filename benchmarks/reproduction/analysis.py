@@ -81,6 +81,12 @@ def _same(a: float, b: float) -> bool:
     return abs(float(a) - float(b)) <= 1e-6 * max(abs(float(b)), 1e-30)
 
 
+def _usable(sigma):
+    """``sigma`` if every error is finite and positive (weights for a fit), else None (unit weights)."""
+    sigma = np.asarray(sigma, dtype=float)
+    return sigma if np.all(np.isfinite(sigma) & (sigma > 0)) else None
+
+
 def design_from_toml(path, speed: float | None = None) -> Design:
     """The :class:`Design` of a campaign TOML (``sph campaign`` format, first material; the first
     speed, or ``speed`` (cm/s), which must be one of the TOML's)."""
@@ -361,14 +367,13 @@ def analyse(results: xr.Dataset | None, design: Design, *, f_sigma: float = 0.05
     for a in design.angles:
         gs = [g for g in rep.groups if g.angle == a and g.status == "done"]
         if len(gs) >= 4:
-            sig = np.array([g.q_dstar_sigma for g in gs])
+            sig = _usable([g.q_dstar_sigma for g in gs])
             try:
                 with warnings.catch_warnings(record=True) as caught:  # e.g. 0 dof: kept as messages
                     warnings.simplefilter("always")
                     rep.angle_laws[a] = fit_threshold_law(
                         np.array([g.radius for g in gs]), np.array([g.q_dstar for g in gs]), rho=rho,
-                        sigma=sig if np.all(np.isfinite(sig) & (sig > 0)) else None,
-                        material=design.material, velocity=design.velocity)
+                        sigma=sig, material=design.material, velocity=design.velocity)
                 rep.messages.extend(f"Eq. 6 through the {a:g}-deg Q_D*: {c.message}" for c in caught)
             except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # e.g. OverflowError from exp
                 rep.messages.append(f"Eq. 6 through the {a:g}-deg Q_D* not fitted ({type(exc).__name__}: {exc})")
@@ -918,6 +923,12 @@ def speed_ratio_rows(page) -> list[dict]:
 GRAVITY_FROM = 1.0e5
 
 
+def _group_slope(r, groups) -> tuple[float, float]:
+    """(k, sigma_k) of one power law through the groups' Q_D* at radii r, weighted by their errors."""
+    q = np.array([g.q_dstar for g in groups])
+    return fit_power_law(r, q, _usable(np.array([g.q_dstar_sigma for g in groups]) / q))[:2]
+
+
 def gravity_slope_rows(page) -> list[dict]:
     """Per paper-resolution section and angle with >= 3 done groups at R >= GRAVITY_FROM: the slope
     k of one power law Q_D* ~ R^k through them (``qdstar.fitting.fit_power_law``, weights from the
@@ -932,15 +943,9 @@ def gravity_slope_rows(page) -> list[dict]:
             if len(gs) < 3:
                 continue
             r = np.array([g.radius for g in gs])
-            q = np.array([g.q_dstar for g in gs])
-            sig = np.array([g.q_dstar_sigma for g in gs]) / q
-            k, k_sig, _ = fit_power_law(r, q, sig if np.all(np.isfinite(sig) & (sig > 0)) else None)
-            refs = [reference_group(page, d.material, d.velocity, g.radius, angle) for g in gs]
-            ref = None
-            if all(g is not None for _, g in refs):
-                rq = np.array([g.q_dstar for _, g in refs])
-                rs = np.array([g.q_dstar_sigma for _, g in refs]) / rq
-                ref = fit_power_law(r, rq, rs if np.all(np.isfinite(rs) & (rs > 0)) else None)[:2]
+            k, k_sig = _group_slope(r, gs)
+            refs = [reference_group(page, d.material, d.velocity, g.radius, angle)[1] for g in gs]
+            ref = _group_slope(r, refs) if all(g is not None for g in refs) else None
             paper = fit_power_law(r, published_law(d.material, d.velocity).qdstar(r))[0]
             out.append({"material": d.material, "velocity": d.velocity, "angle": angle, "radii": r,
                         "k": k, "k_sigma": k_sig, "ref": ref, "paper_k": paper})

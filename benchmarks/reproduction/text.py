@@ -232,7 +232,7 @@ def gravity_slope_rows(rows) -> list[str]:
     """Rows of the gravity-slope table of section 8 (``analysis.gravity_slope_rows``)."""
     out = []
     for r in rows:
-        ref = f"{pm(r['ref'][0], r['ref'][1], '.3f')}" if r["ref"] else "-"
+        ref = pm(r["ref"][0], r["ref"][1], ".3f") if r["ref"] else "-"
         out.append(f"| {r['material']} | {r['velocity'] / 1e5:g} | {r['angle']:g} | "
                    f"{rlabel(r['radii'][0])} - {rlabel(r['radii'][-1])} ({r['radii'].size}) | "
                    f"{pm(r['k'], r['k_sigma'], '.3f')} | {ref} | {r['paper_k']:.3f} |")

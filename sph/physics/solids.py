@@ -210,7 +210,7 @@ class Fracture(_Timed):
         pr = self.params
         damage_rates(p.sigma_eff, self._pl, p.dcube, p.mat, self.E, self.mu, p.cs, p.rho, p.h,
                      p.flaw_start, p.flaw_eps, p.n_active, pr.growth_code, pr.rs_factor, pr.cg_factor,
-                     p.ddcube, p.strain, pr.cap and pr.cap_rule == "clamp")
+                     p.ddcube, p.strain, pr.keeps_rate_past_cap)
         self._toc("rates", t0)
 
     def max_dt(self, p):
@@ -219,8 +219,7 @@ class Fracture(_Timed):
     def finish_step(self, p, t, dt):
         t0 = self._tic()
         pr = self.params
-        damage_cap(p.dcube, p.n_active, p.flaw_start, pr.cap, p.damage,
-                   p.ddcube if pr.cap and pr.cap_rule == "clamp" else None)
+        damage_cap(p.dcube, p.n_active, p.flaw_start, pr.cap, p.damage, p.ddcube if pr.keeps_rate_past_cap else None)
         self._toc("finish_step", t0)
 
     @property

@@ -616,7 +616,10 @@ def test_gravity_slopes_recover_each_speeds_law_and_need_three_radii(tmp_path):
         truth = fit_power_law(np.array(radii), law.qdstar(np.array(radii)))[0]
         assert r["paper_k"] == pytest.approx(truth, abs=1e-12)
         assert r["k"] == pytest.approx(truth, abs=max(0.05, 3 * r["k_sigma"]))
-        assert r["ref"] is None or r["velocity"] == 3.0e5
+        # the main campaign at 5000 particles is Table III's 3 km/s law: a reference slope there only
+        assert (r["ref"] is not None) == (r["velocity"] == 3.0e5)
+        if r["ref"] is not None:
+            assert r["ref"][0] == pytest.approx(truth, abs=max(0.05, 3 * r["ref"][1]))
     text = pg.write(page, tmp_path / "out", "cmd", figures=False).read_text()
     assert f"| basalt | 3 | 0 | 1 km - 100 km (3) | {rows[0]['k']:.3f} +- " in text
     two = an.analyse_page(_paper_resolution_manifest(tmp_path / "two"))

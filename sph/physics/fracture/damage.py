@@ -129,6 +129,12 @@ class FractureParams:
     def growth_code(self) -> int:
         return _GROWTH_LAWS[self.growth_law]
 
+    @property
+    def keeps_rate_past_cap(self) -> bool:
+        """Cap rule "clamp" with the cap applied: a predicted state past the cap keeps the step's rate,
+        and the clamp zeroes the rate of the particle it stops."""
+        return self.cap and self.cap_rule == "clamp"
+
 
 # --------------------------------------------------------------------------- flaws (set-up)
 
@@ -257,6 +263,13 @@ def _count_below(flaw_eps, lo, hi, x):
     return a - lo
 
 
+@njit(cache=True, inline="always")
+def _cap_cube(n_active, ntot):
+    """The cap of D^(1/3), (n_a / n_tot)^(1/3): one expression for the rate's test and the clamp, so
+    that a clamped particle tests equal to its cap bit for bit."""
+    return (n_active / ntot) ** (1.0 / 3.0)
+
+
 @njit(cache=True, parallel=True)
 def damage_rates(sigma_eff, P_lith, dcube, mat, E_mat, mu_mat, cs, rho, h,
                  flaw_start, flaw_eps, n_active, growth_code, rs_factor, cg_factor,
@@ -278,13 +291,17 @@ def damage_rates(sigma_eff, P_lith, dcube, mat, E_mat, mu_mat, cs, rho, h,
         lo = flaw_start[i]
         hi = flaw_start[i + 1]
         ntot = hi - lo
+        if E <= 0.0 or ntot == 0:
+            ddcube[i] = 0.0
+            strain[i] = 0.0
+            continue
         dc = dcube[i]
-        if keep_past_cap and E > 0.0 and ntot > 0 and dc > (n_active[i] / ntot) ** (1.0 / 3.0):
+        na0 = n_active[i]
+        cap3 = _cap_cube(na0, ntot)
+        if keep_past_cap and dc > cap3:
             continue
         ddcube[i] = 0.0
         strain[i] = 0.0
-        if E <= 0.0 or ntot == 0:
-            continue
         D = dc * dc * dc
         if D >= 1.0:
             continue
@@ -302,8 +319,8 @@ def damage_rates(sigma_eff, P_lith, dcube, mat, E_mat, mu_mat, cs, rho, h,
             n_active[i] = ncur
         if ncur == 0:
             continue
-        na = n_active[i]
-        cap3 = (na / ntot) ** (1.0 / 3.0)
+        if n_active[i] != na0:
+            cap3 = _cap_cube(n_active[i], ntot)
         if dc >= cap3:
             continue
         cl = math.sqrt(cs[i] * cs[i] + 4.0 * mu_mat[k] / (3.0 * rho[i]))
@@ -322,7 +339,7 @@ def damage_cap(dcube, n_active, flaw_start, apply_cap, damage, ddcube=None):
         ntot = flaw_start[i + 1] - flaw_start[i]
         hi = 1.0
         if apply_cap:
-            hi = (n_active[i] / ntot) ** (1.0 / 3.0) if ntot > 0 else 0.0
+            hi = _cap_cube(n_active[i], ntot) if ntot > 0 else 0.0
         dc = dcube[i]
         if dc < 0.0:
             dc = 0.0
