@@ -26,6 +26,10 @@ projectile rule, default solver options and end rule):
   shattered  a pre-shattered target (scene option shattered = true, ``sph.setup.impact``): D = 1 from
              the start, no shear or tensile strength; it asks whether fracture sets the speed
              dependence at all, or the hydrodynamic coupling alone
+  murnaghan  solver option eos = "murnaghan" (``sph.physics.eos.murnaghan_from_tillotson``): Tillotson's
+             cold compression curve to second order, without its thermal pressure (no a rho E,
+             b rho E/omega, no hot expanded branch); it asks whether the shocked material's
+             thermal pressure, which grows with the impact speed, sets the speed dependence
   cap_clamp  solver option damage_cap = "clamp" (``sph.physics.fracture.damage``): a predicted state
              past a particle's damage cap keeps the step's rate.  Every other variant runs with
              damage_cap = "rate", the rule of the campaigns and of the runs recorded before the
@@ -66,6 +70,7 @@ VARIANTS = {
     "seagen": ({"arrangement": "seagen"}, {}, None),
     "shattered": ({"shattered": True}, {}, None),
     "cap_clamp": ({"damage_cap": "clamp"}, {}, None),
+    "murnaghan": ({"eos": "murnaghan"}, {}, None),
 }
 #: options of every variant unless it sets them: the campaigns' damage rule at the cap
 COMMON = {"damage_cap": EARLIER_CAP_RULE}

@@ -6,6 +6,7 @@
                [--growth-law linear]       the damage growth law (sph.physics.fracture.damage; also qdstar)
                [--remnant-seed fragment]   the bound aggregate's seed rule (sph.analysis.aggregates; also qdstar)
                [--shattered]               a pre-shattered target, D = 1 from the start (sph.setup.impact; also qdstar)
+               [--eos murnaghan]           Tillotson's cold curve without its thermal pressure (sph.physics.eos; also qdstar)
     sph qdstar --material basalt --velocity 3km/s --radius 3m --angle 45 --n-target 5000 -o qd.nc
     sph campaign examples/campaign_demo.toml -o results.nc [--scheduler tcp://host:8786] [--dry-run]
     sph reaccumulate RUN_OR_SNAPSHOT -o out.nc --time 1day            the N-body phase of a finished run
@@ -265,6 +266,10 @@ def _scene_args(p):
                    help="seed of the bound-aggregate search: largest (the default: grown from the largest intact "
                         "fragment and from the potential minimum, the heavier kept) or fragment (the fragment "
                         "whenever it has 10 particles: the rule of earlier results files); sph.analysis.aggregates")
+    p.add_argument("--eos", default=None, metavar="{tillotson,murnaghan}",
+                   help="equation of state: tillotson (the default, the paper's) or murnaghan (each material's "
+                        "Tillotson cold compression curve to second order, without thermal pressure: an "
+                        "ablation); docs/method.md#eos-ablation")
     p.add_argument("--shattered", action="store_true",
                    help="the target starts fully damaged (D = 1, every flaw active): cohesionless rubble with no "
                         "shear or tensile strength; sph.setup.impact")
@@ -282,17 +287,19 @@ def _growth_law(args):
         raise ValueError(f"--{e}".replace("--growth_law=", "--growth-law=", 1)) from None
 
 
-def _remnant_seed(args):
-    """The --remnant-seed value checked (None: the solver's default)."""
-    if args.remnant_seed is None:
+def _checked_flag(args, key):
+    """The value of the flag of solver option ``key`` checked (None: the solver's default)."""
+    value = getattr(args, key)
+    if value is None:
         return None
     from sph.runs.spec import check_options
 
+    flag = key.replace("_", "-")
     try:
-        check_options((("remnant_seed", args.remnant_seed),))
+        check_options(((key, value),))
     except ValueError as e:
-        raise ValueError(f"--{e}".replace("--remnant_seed=", "--remnant-seed=", 1)) from None
-    return args.remnant_seed
+        raise ValueError(f"--{e}".replace(f"--{key}=", f"--{flag}=", 1)) from None
+    return value
 
 
 def _threads(args):
@@ -315,8 +322,8 @@ def _base_spec(args, impactor_mass=None):
     R = parse_quantity(args.radius, "length", "radius")
     threads = _threads(args)
     options = (("threads", threads),) if threads is not None and args.synthetic is None else ()
-    for key, value in (("growth_law", _growth_law(args)), ("remnant_seed", _remnant_seed(args)),
-                       ("shattered", True if args.shattered else None)):
+    for key, value in (("growth_law", _growth_law(args)), ("remnant_seed", _checked_flag(args, "remnant_seed")),
+                       ("eos", _checked_flag(args, "eos")), ("shattered", True if args.shattered else None)):
         if value is not None:
             options = tuple(sorted(options + ((key, value),)))
     if impactor_mass is None:
@@ -469,7 +476,7 @@ def _qdstar(args) -> int:
     # (the integrator itself still takes 1 below SERIAL_BELOW particles unless --threads forces N)
     threads = args.threads if args.threads is not None else (os.cpu_count() or 1)
     # the options that change the outcome enter the fingerprint of the run files (sph.runs.campaign)
-    scene = {k: v for k, v in base.options if k in ("growth_law", "remnant_seed", "shattered")}
+    scene = {k: v for k, v in base.options if k in ("growth_law", "remnant_seed", "eos", "shattered")}
     camp = Campaign(name="qdstar", mode="qdstar", groups=[base], driver=driver, runner=runner_cfg,
                     end_rule=base.end_rule, cluster={"threads_per_worker": threads}, scene=scene)
     out = run_campaign(camp, args.output, runs_dir=args.runs_dir, executor="serial", progress=not _quiet(args),

@@ -29,7 +29,12 @@ docs/method.md#low-density-states):
 
 Ideal gas: P = (gamma - 1) rho u, c^2 = gamma (gamma - 1) u (0 for u <= 0).
 Linear ("stiff", elastic tests): P = c0^2 (rho - rho0), c = c0, c0^2 = K / rho0.
-Murnaghan: P = (K0/n) (eta^n - 1), c^2 = K0 eta^(n-1) / rho0.
+Murnaghan: P = (K0/n) (eta^n - 1), c^2 = K0 eta^(n-1) / rho0; optional ``rho_limit``: P = 0 below
+rho_limit rho0 (as Tillotson's).  No thermal pressure: the internal energy is carried but exerts none.
+:func:`murnaghan_from_tillotson` gives the Murnaghan curve with the Tillotson cold compression curve
+of a material to second order: P = A mu + B mu^2 + O(mu^3) needs K0 = A and K0 (n - 1)/2 = B,
+i.e. n = 1 + 2B/A (n = 3 for basalt and for ice, whose Table II has B = A).  It isolates what the
+thermal terms a rho E, b rho E/omega and the expanded-hot branch contribute to an outcome.
 
 Materials are :class:`EOSMaterial` objects; a run's material list is packed by :func:`pack` into
 ``kind`` (n_mat,) int64 and ``par`` (n_mat, NPAR) float64 for the numba kernel :func:`eos_all`,
@@ -38,7 +43,7 @@ which the core calls for every particle before each pair loop.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit, prange
@@ -48,7 +53,7 @@ from qdstar.tables import material as _table_material
 __all__ = ["EOSMaterial", "tillotson", "ideal_gas", "linear", "murnaghan", "pack", "eos_all",
            "tillotson_pc", "ideal_pc", "linear_pc", "murnaghan_pc", "pressure_sound_speed",
            "KIND_IDEAL", "KIND_TILLOTSON", "KIND_LINEAR", "KIND_MURNAGHAN", "NPAR",
-           "tillotson_region", "from_spec"]
+           "tillotson_region", "from_spec", "murnaghan_from_tillotson", "TABLE_EOS"]
 
 KIND_IDEAL, KIND_TILLOTSON, KIND_LINEAR, KIND_MURNAGHAN = 0, 1, 2, 3
 KIND_NAMES = {KIND_IDEAL: "ideal_gas", KIND_TILLOTSON: "tillotson", KIND_LINEAR: "linear",
@@ -66,7 +71,7 @@ class EOSMaterial:
 
     ``params`` keys: tillotson - rho0, A, B, E0, E_iv, E_cv, a, b, alpha, beta, cs2_floor_frac,
     rho_limit, clamp_negative_energy;
-    ideal_gas - gamma; linear - rho0, c0; murnaghan - rho0, K0, n.  All kinds accept p_min.
+    ideal_gas - gamma; linear - rho0, c0; murnaghan - rho0, K0, n, rho_limit.  All kinds accept p_min.
     ``source`` records where the constants came from (e.g. "qdstar.tables: basalt").
     """
 
@@ -93,7 +98,7 @@ class EOSMaterial:
             par[0], par[1] = p["rho0"], p["c0"]
             return KIND_LINEAR, par
         if self.kind == "murnaghan":
-            par[0], par[1], par[2] = p["rho0"], p["K0"], p["n"]
+            par[0], par[1], par[2], par[3] = p["rho0"], p["K0"], p["n"], p.get("rho_limit", 0.0)
             return KIND_MURNAGHAN, par
         raise ValueError(f"EOS kind={self.kind!r} is unknown; allowed: {', '.join(KIND_NAMES.values())}")
 
@@ -121,9 +126,7 @@ def tillotson(name: str, cs2_floor_frac: float = 1e-2, p_min: float = -np.inf, r
     m = _table_material(name)
     if not (0.0 <= cs2_floor_frac < 1.0):
         raise ValueError(f"cs2_floor_frac={cs2_floor_frac!r} is not allowed; it must be in [0, 1)")
-    if not (isinstance(rho_limit, (int, float)) and 0.0 <= rho_limit < 1.0):
-        raise ValueError(f"rho_limit={rho_limit!r} is not allowed; it must be a number in [0, 1) "
-                         "(a fraction of rho0; 0 = off)")
+    _check_rho_limit(rho_limit)
     if not isinstance(clamp_negative_energy, (bool, np.bool_)):
         raise ValueError(f"clamp_negative_energy={clamp_negative_energy!r} is not allowed; it must be a bool")
     params = dict(rho0=m.rho0, A=m.A, B=m.B, E0=m.E0, E_iv=m.E_iv, E_cv=m.E_cv, a=m.a, b=m.b,
@@ -151,11 +154,31 @@ def linear(rho0: float, c0: float = None, K: float = None, name: str = "linear",
     return EOSMaterial(name, "linear", dict(rho0=rho0, c0=c0, p_min=float(p_min)))
 
 
+def _check_rho_limit(rho_limit):
+    if isinstance(rho_limit, bool) or not (isinstance(rho_limit, (int, float)) and 0.0 <= rho_limit < 1.0):
+        raise ValueError(f"rho_limit={rho_limit!r} is not allowed; it must be a number in [0, 1) "
+                         "(a fraction of rho0; 0 = off)")
+    return float(rho_limit)
+
+
 def murnaghan(rho0: float, K0: float, n: float, name: str = "murnaghan",
-              p_min: float = -np.inf) -> EOSMaterial:
-    """Murnaghan EOS P = (K0/n) ((rho/rho0)^n - 1)."""
+              p_min: float = -np.inf, rho_limit: float = 0.0) -> EOSMaterial:
+    """Murnaghan EOS P = (K0/n) ((rho/rho0)^n - 1); P = 0 below rho_limit rho0 (0 = off)."""
     return EOSMaterial(name, "murnaghan", dict(rho0=_positive("rho0", rho0), K0=_positive("K0", K0),
-                                               n=_positive("n", n), p_min=float(p_min)))
+                                               n=_positive("n", n), p_min=float(p_min),
+                                               rho_limit=_check_rho_limit(rho_limit)))
+
+
+#: the equations of state a Table II material can be given by name (the impact solver's ``eos``)
+TABLE_EOS = ("tillotson", "murnaghan")
+
+
+def murnaghan_from_tillotson(name: str, rho_limit: float = 0.0, p_min: float = -np.inf) -> EOSMaterial:
+    """Murnaghan material with the Tillotson cold curve of ``name`` (Table II) to second order in mu:
+    K0 = A, n = 1 + 2B/A (module notes), the same rho0; no thermal pressure."""
+    m = _table_material(name)
+    mat = murnaghan(m.rho0, m.A, 1.0 + 2.0 * m.B / m.A, name=m.name, p_min=p_min, rho_limit=rho_limit)
+    return replace(mat, source=f"qdstar.tables.material({m.name!r}), Murnaghan fit of the Tillotson cold curve")
 
 
 def from_spec(spec: dict) -> EOSMaterial:
@@ -308,6 +331,8 @@ def murnaghan_pc(rho, u, par):
     eta = rho / rho0
     P = K0 / n * (eta ** n - 1.0)
     c2 = K0 * eta ** (n - 1.0) / rho0
+    if eta < par[3]:    # fragmented expanded solid (rho_limit): no pressure, c^2 of the uncut form
+        P = 0.0
     return P, c2, math.sqrt(c2)
 
 

@@ -30,6 +30,10 @@ density floor it changes every impact run, since damaged debris expands below 0.
 results files written before it was introduced used rho_limit = 0 and E < 0 unclamped:
 ``clamp_negative_energy`` False, see ``EARLIER_DEFAULTS``),
 ``clamp_negative_energy`` (True: E < 0 evaluated as the cold curve, ``sph.physics.eos.tillotson``),
+``eos`` ("tillotson", the paper's, Sect. 2.1; or "murnaghan": the Murnaghan curve with each
+material's Tillotson cold compression curve to second order, ``sph.physics.eos.murnaghan_from_tillotson``,
+with the same ``rho_limit`` and no thermal pressure - an ablation that asks what the thermal terms of
+Tillotson contribute to an outcome; added after results files had been committed, see ``ADDED_KEYS``),
 ``growth_law`` ("cbrt": d(D^(1/3))/dt = n^(1/3) c_g / R_s with n the exceeded flaws, or "linear":
 n c_g / R_s; the Fracture module's ``FractureParams.growth_law``, every other fracture parameter at
 its default; reasons and sources in ``sph.physics.fracture.damage``.  It was added after results
@@ -80,7 +84,7 @@ IMPACT_SOLVER = SolverOptions(solid=True, skip_isolated=True, density_floor=1e-3
 #: yielding, the bound-aggregate analysis
 IMPACT_ONLY = {"artificial_stress": None, "plastic": True, "gravity_analysis": True, "rho_limit": 0.9,
                "clamp_negative_energy": True, "growth_law": FractureParams.growth_law, "remnant_seed": "largest",
-               "damage_cap": FractureParams.cap_rule}
+               "damage_cap": FractureParams.cap_rule, "eos": "tillotson"}
 #: solver keys whose impact default changed after results files had been committed, with the value
 #: those files were made with.  A campaign's fingerprint (``sph.runs.campaign``) names the keys whose
 #: effective value differs from it, so runs of the two rules never share a runs directory; a
@@ -90,7 +94,7 @@ EARLIER_DEFAULTS = {"rho_limit": 0.0, "clamp_negative_energy": False, "remnant_s
 #: solver keys added after results files had been committed, whose default is what those files were
 #: made with: a campaign's fingerprint leaves such a key out when it has its default value, so a
 #: campaign file that sets it to the default keeps the fingerprint of one that does not
-ADDED_KEYS = ("growth_law",)
+ADDED_KEYS = ("growth_law", "eos")
 #: every solver key of ``ImpactSpec.options`` with its default in an impact run
 SOLVER_OPTIONS = {**{k: v for k, v in asdict(IMPACT_SOLVER).items() if k not in ("artificial_stress", "dp")},
                   **IMPACT_ONLY}
@@ -114,8 +118,12 @@ def build(spec: ImpactSpec):
     scene = scene_from_spec(replace(spec, options=tuple(sorted(scene_opts.items()))))
     p = scene.to_particles(solid=True)
     rho_limit = float(sopt["rho_limit"])
-    materials = [eos.tillotson(name, rho_limit=rho_limit, clamp_negative_energy=bool(sopt["clamp_negative_energy"]))
-                 for name in scene.materials]
+    if sopt["eos"] == "murnaghan":
+        materials = [eos.murnaghan_from_tillotson(name, rho_limit=rho_limit) for name in scene.materials]
+    else:
+        materials = [eos.tillotson(name, rho_limit=rho_limit,
+                                   clamp_negative_energy=bool(sopt["clamp_negative_energy"]))
+                     for name in scene.materials]
     eps_as = sopt["artificial_stress"]
     modules = solids.solid_modules(list(scene.materials), plastic=bool(sopt["plastic"]),
                                    fracture_params=FractureParams(growth_law=sopt["growth_law"],

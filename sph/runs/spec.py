@@ -253,7 +253,8 @@ class ImpactSpec:
 
 def check_options(options) -> None:
     """The options checked before any work (the others are checked when the run is built):
-    ``growth_law`` and ``damage_cap`` (``sph.physics.fracture.damage.FractureParams``), ``remnant_seed``
+    ``growth_law`` and ``damage_cap`` (``sph.physics.fracture.damage.FractureParams``), ``eos``
+    (``sph.physics.eos.TABLE_EOS``), ``remnant_seed``
     (``sph.analysis.aggregates.SEED_RULES``) and ``shattered`` (true or false,
     ``sph.setup.impact.build_impact``)."""
     opts = dict(options or ())
@@ -271,6 +272,11 @@ def check_options(options) -> None:
 
         if opts["remnant_seed"] not in SEED_RULES:
             raise ValueError(f"remnant_seed={opts['remnant_seed']!r} is not allowed; use one of {', '.join(SEED_RULES)}")
+    if "eos" in opts:
+        from sph.physics.eos import TABLE_EOS
+
+        if opts["eos"] not in TABLE_EOS:
+            raise ValueError(f"eos={opts['eos']!r} is not allowed; use one of {', '.join(TABLE_EOS)}")
     if "shattered" in opts and not isinstance(opts["shattered"], bool):
         raise ValueError(f"shattered={opts['shattered']!r} is not allowed; use true or false")
 
