@@ -12,7 +12,9 @@ converged answer does.  Every scene is run with both schemes at the impact defau
 factors (``courant``, ``accel_courant``, ``density_courant``) times ``s`` = 1, 1/2 and 1/4, to one
 fixed end time (``--crossings`` longitudinal crossing times of the target, so that the end rule's
 choice of stopping check plays no part).  The s = 1/4 midpoint run is the reference.  Runs use one
-thread, seed by seed.
+thread, seed by seed.  The midpoint scheme is also run at s = 1.5 and 2: with the scenes' steps (the
+run time) and the largest distances from the reference per s, the second table is run time against
+error.
 
 Every run is appended at once to ``benchmarks/results/sph_scheme_timestep.json`` (atomic); a rerun
 skips what is there; ``benchmarks/results/sph_scheme_timestep.md`` is rewritten after every run.
@@ -35,9 +37,10 @@ SUMMARY = HERE / "results" / "sph_scheme_timestep.md"
 #: (radius, speed km/s, angle deg): the scenes where the schemes differed systematically, and one
 #: strength-regime scene where they did not
 SCENES = (("100km", 5, 0), ("100km", 3, 45), ("10km", 3, 75), ("3m", 3, 45))
-#: (scheme, time-step scale s); ("midpoint", 0.25) is the reference
+#: (scheme, time-step scale s); ("midpoint", 0.25) is the reference; the midpoint scheme at s = 1.5
+#: and 2 asks what a longer step than the default would cost in accuracy (run time against error)
 RUNS = (("midpoint", 1.0), ("leapfrog", 1.0), ("midpoint", 0.5), ("leapfrog", 0.5), ("midpoint", 0.25),
-        ("leapfrog", 0.25))
+        ("leapfrog", 0.25), ("midpoint", 1.5), ("midpoint", 2.0))
 REFERENCE = ("midpoint", 0.25)
 
 
@@ -135,11 +138,37 @@ def _section(rows, rule):
             if len(d) == 2:
                 lines.append(f"| {R} | {sp} | {ang} | {seed} | {d['midpoint'][0]:.4f} | {d['leapfrog'][0]:.4f} | "
                              f"{d['midpoint'][1]:.2f} | {d['leapfrog'][1]:.2f} |")
+    lines += _cost_table(by)
     failed = [r for r in rows if r.get("error")]
     for r in failed:
         lines.append(f"\nFailed: {r['radius']} {r['speed']} km/s {r['angle']} deg {r['scheme']} s={r['dt_scale']} "
                      f"seed {r['seed']}: {r['error']}")
     return lines + [""]
+
+
+def _cost_table(by):
+    """Run time (steps, wall) against error of the midpoint scheme per time-step scale s, over the
+    scene-seeds that have the reference and every s."""
+    scales = sorted({k[4] for k in by if k[3] == "midpoint"})
+    groups = {}
+    for k, r in by.items():
+        if k[3] == "midpoint":
+            groups.setdefault(k[:3] + k[5:], {})[k[4]] = r
+    full = {g: d for g, d in groups.items() if all(s in d for s in scales) and REFERENCE[1] in d}
+    if len(scales) < 2 or not full:
+        return []
+    lines = ["", f"Run time against error, midpoint scheme ({len(full)} scene-seeds with every s; distances "
+             "from the reference; steps and wall time summed over the scene-seeds):", "",
+             "| s | steps | wall (s) | largest abs(df) | gravity regime: largest abs(df) | largest abs(dv) (m/s) |",
+             "|---|---|---|---|---|---|"]
+    for s in sorted(scales, reverse=True):
+        rs = [(g, d[s], d[REFERENCE[1]]) for g, d in full.items()]
+        dfs = [abs(r["f"] - ref["f"]) for _, r, ref in rs]
+        grav = [abs(r["f"] - ref["f"]) for g, r, ref in rs if g[0].endswith("km")]  # 1 km and larger
+        dvs = [abs(r["v_lr"] - ref["v_lr"]) / 100 for _, r, ref in rs]
+        lines.append(f"| {s:g}{' (reference)' if s == REFERENCE[1] else ''} | {sum(r['steps'] for _, r, _ in rs)} | {sum(r['wall_s'] for _, r, _ in rs):.0f} | "
+                     f"{max(dfs):.4f} | {max(grav) if grav else float('nan'):.4f} | {max(dvs):.2f} |")
+    return lines
 
 
 def by_n(by):
