@@ -37,7 +37,8 @@ projectile rule, default solver options and end rule):
 
 Every run is appended at once to ``benchmarks/results/sph_speed_ablation.json`` (atomic); a rerun
 skips what is there.  The summary ``benchmarks/results/sph_speed_ablation.md`` is rewritten after
-every run.  Wall times on the shared 2-core machine under load.
+every run; ``sph_speed_ablation.png`` shows Q_D*(5 km/s)/Q_D*(3 km/s) against R for the variants with
+Q_D* at two or more radii (Table III's ratio beside them).  Wall times on the shared 2-core machine under load.
 """
 from __future__ import annotations
 
@@ -57,6 +58,7 @@ from benchmarks._cap_rule import EARLIER as EARLIER_CAP_RULE
 HERE = Path(__file__).resolve().parent
 RECORDS = HERE / "results" / "sph_speed_ablation.json"
 SUMMARY = HERE / "results" / "sph_speed_ablation.md"
+FIGURE = HERE / "results" / "sph_speed_ablation.png"
 
 #: variant name -> (solver/scene options, EndRule changes, n_impactor or None)
 VARIANTS = {
@@ -145,16 +147,26 @@ def report(rows, slope):
     return "\n".join(L) + "\n"
 
 
-def scan_table(rows):
-    """Lines of the Q_D* table of the variants run at >= 3 Q per speed (the paper's rule:
-    ``benchmarks.resolution_study.qdstar_of``), or none."""
+def scan_qdstar(rows) -> dict:
+    """{(variant, R, N_t): {speed: (QDStarFit or None, how)}} of the variants run at >= 3 Q per speed
+    (the paper's rule: ``benchmarks.resolution_study.qdstar_of``)."""
     from benchmarks.resolution_study import qdstar_of
 
+    return {k: {v: qdstar_of(by_v[v]) for v in SPEEDS} for k, by_v in _scans(rows).items()}
+
+
+def _scans(rows) -> dict:
     scans = {}
     for r in rows:
         if not r.get("error"):
             scans.setdefault((r["variant"], r["target_radius"], r["n_target"]), {}).setdefault(r["velocity"], []).append(r)
-    scans = {k: by_v for k, by_v in scans.items() if all(len({x["Q"] for x in by_v.get(v, [])}) >= 3 for v in SPEEDS)}
+    return {k: by_v for k, by_v in scans.items() if all(len({x["Q"] for x in by_v.get(v, [])}) >= 3 for v in SPEEDS)}
+
+
+def scan_table(rows):
+    """Lines of the Q_D* table of the variants run at >= 3 Q per speed, or none."""
+    scans = _scans(rows)
+    fitted = scan_qdstar(rows)
     if not scans:
         return []
     L = ["", "Q_D* of the variants run at three or more Q per speed (Benz & Asphaug 1999 Sect. 4.1: three runs "
@@ -162,7 +174,7 @@ def scan_table(rows):
          "| variant | R (km) | N_t | Q (erg/g): f at 3 km/s / 5 km/s | Q_D* 3 km/s (erg/g) | Q_D* 5 km/s (erg/g) | Q_D*(5)/Q_D*(3) |",
          "|---|---|---|---|---|---|---|"]
     for (var, R, n), by_v in sorted(scans.items(), key=lambda kv: (kv[0][1], kv[0][2], list(VARIANTS).index(kv[0][0]))):
-        fits = [qdstar_of(by_v[v]) for v in SPEEDS]
+        fits = [fitted[(var, R, n)][v] for v in SPEEDS]
         # one column per nominal Q (both speeds' runs of it; their Q differ in the last digits)
         qs = sorted({x["Q_nominal"] for v in SPEEDS for x in by_v[v]})
         f_at = {v: {x["Q_nominal"]: x["f"] for x in by_v[v]} for v in SPEEDS}
@@ -173,6 +185,44 @@ def scan_table(rows):
         ratio = format(vals[1][0] / vals[0][0], ".2f") if vals[0][0] and vals[1][0] else ""
         L.append(f"| {var} | {R / 1e5:g} | {n} | {cells} | {vals[0][1]} | {vals[1][1]} | {ratio} |")
     return L
+
+
+def ratio_figure(rows, path=FIGURE) -> bool:
+    """Q_D*(5 km/s)/Q_D*(3 km/s) against R for every variant with Q_D* at both speeds at two or more
+    radii, beside Table III's ratio; False (nothing written) if there is none."""
+    import numpy as np
+
+    from qdstar.atomic import write_figure
+    from qdstar.laws import published_law
+
+    series = {}
+    for (var, R, n), by_v in scan_qdstar(rows).items():
+        (f3, _), (f5, _) = by_v[SPEEDS[0]], by_v[SPEEDS[1]]
+        if f3 is not None and f5 is not None:
+            series.setdefault((var, n), []).append((R, f5.q_dstar / f3.q_dstar))
+    series = {k: sorted(v) for k, v in series.items() if len(v) >= 2}
+    if not series:
+        return False
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    radii = np.geomspace(min(R for v in series.values() for R, _ in v) / 1.5,
+                         max(R for v in series.values() for R, _ in v) * 1.5, 60)
+    paper = published_law("basalt", SPEEDS[1]).qdstar(radii) / published_law("basalt", SPEEDS[0]).qdstar(radii)
+    ax.plot(radii / 1e5, paper, "k--", label="Table III laws (Shoemaker means)")
+    for (var, n), pts in sorted(series.items()):
+        R, r = np.array(pts).T
+        ax.plot(R / 1e5, r, "o-", label=f"{var} (head-on, {n} target particles)")
+    ax.axhline(1.0, color="0.7", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel("target radius R (km)")
+    ax.set_ylabel("Q_D*(5 km/s) / Q_D*(3 km/s)")
+    ax.set_title("Speed dependence of Q_D*, basalt (benchmarks.sph_speed_ablation)", fontsize=9)
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    write_figure(fig, path)
+    plt.close(fig)
+    return True
 
 
 def main(argv=None):
@@ -208,6 +258,7 @@ def main(argv=None):
                 _atomic(RECORDS, json.dumps(rows, indent=1))
                 _atomic(SUMMARY, report(rows, args.slope))
     _atomic(SUMMARY, report(rows, args.slope))
+    ratio_figure(rows)
     print(report(rows, args.slope))
 
 
