@@ -74,6 +74,9 @@ VARIANTS = {
     "cap_clamp": ({"damage_cap": "clamp"}, {}, None),
     "murnaghan": ({"eos": "murnaghan"}, {}, None),
 }
+#: legend of a variant in the figure (its name otherwise)
+LABELS = {"base": "Tillotson (the campaigns' settings)", "murnaghan": "no thermal pressure (eos = murnaghan)",
+          "shattered": "pre-shattered target", "linear": "linear growth law"}
 #: options of every variant unless it sets them: the campaigns' damage rule at the cap
 COMMON = {"damage_cap": EARLIER_CAP_RULE}
 SPEEDS = (3.0e5, 5.0e5)  # cm/s
@@ -212,12 +215,12 @@ def ratio_figure(rows, path=FIGURE) -> bool:
     ax.plot(radii / 1e5, paper, "k--", label="Table III laws (Shoemaker means)")
     for (var, n), pts in sorted(series.items()):
         R, r = np.array(pts).T
-        ax.plot(R / 1e5, r, "o-", label=f"{var} (head-on, {n} target particles)")
+        ax.plot(R / 1e5, r, "o-", label=f"{LABELS.get(var, var)}, {n} target particles")
     ax.axhline(1.0, color="0.7", lw=0.8)
     ax.set_xscale("log")
     ax.set_xlabel("target radius R (km)")
     ax.set_ylabel("Q_D*(5 km/s) / Q_D*(3 km/s)")
-    ax.set_title("Speed dependence of Q_D*, basalt (benchmarks.sph_speed_ablation)", fontsize=9)
+    ax.set_title("Speed dependence of Q_D*, basalt, head-on (benchmarks.sph_speed_ablation)", fontsize=9)
     ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
     write_figure(fig, path)
