@@ -1,6 +1,7 @@
 """Where the impact energy goes at 3 and 5 km/s (same Q): the coupling behind the speed dependence.
 
 Run:  nice -n 10 python -m benchmarks.sph_speed_coupling [--radius 10km] [--Q 1.18e8erg/g] [--n-target 5000]
+                                                        [--eos tillotson|murnaghan] [--damage-cap clamp|rate]
 
 Benz & Asphaug (1999, Sect. 4.1) explain why faster impacts of the same energy are less disruptive
 in the gravity regime by "the greater efficiency of momentum coupling for slower impacts".  For
@@ -14,7 +15,10 @@ reports, for the target material at the end of the run: its kinetic energy in it
 centre-of-mass frame and its internal-energy gain, both over the impact energy E = m_p v^2/2; the
 target's momentum over the projectile's m_p v; the mass fraction moving faster than the target's
 surface escape speed relative to the target's centre of mass; and f = M_lr/M_t (the analysis of
-the run record).  Summary in ``benchmarks/results/sph_speed_coupling.md`` (and ``.json``).
+the run record).  ``--eos murnaghan`` runs the same pair without Tillotson's thermal pressure (solver
+option ``eos``, ``docs/method.md#eos-ablation``).  Summary in ``benchmarks/results/sph_speed_coupling.md``
+(and ``.json``); records written before the two options existed are Tillotson runs with the earlier
+damage rule at the cap.
 """
 from __future__ import annotations
 
@@ -27,6 +31,8 @@ import numpy as np
 
 from qdstar.atomic import write_text as _atomic
 from qdstar.units import parse_quantity
+
+from benchmarks._cap_rule import add_option as add_cap_option, rule_of
 
 HERE = Path(__file__).resolve().parent
 OUTDIR = HERE / "output" / "sph_speed_coupling"
@@ -57,7 +63,16 @@ def partition(snapshot, m_p: float, v_imp: float, radius: float) -> dict:
             "fast_fraction": float(m[speed > v_esc].sum()) / M, "v_esc": v_esc}
 
 
-def run_pair(R, Q, n_target):
+def eos_of(record: dict) -> str:
+    """The equation of state a record was made with (records before the option: Tillotson)."""
+    return record.get("eos", "tillotson")
+
+
+def _key(r):
+    return (r["velocity"], r["target_radius"], r["n_target"], eos_of(r), rule_of(r))
+
+
+def run_pair(R, Q, n_target, eos="tillotson", damage_cap="clamp"):
     from sph.runs.end_rule import EndRule
     from sph.runs.run import run_impact
     from sph.runs.spec import ImpactSpec
@@ -65,14 +80,15 @@ def run_pair(R, Q, n_target):
     rows = []
     for v in SPEEDS:
         spec = ImpactSpec.from_Q(Q, material="basalt", impactor_material="basalt", velocity=v, target_radius=R,
-                                 angle=0.0, n_target=n_target, seed=1, end_rule=EndRule())
+                                 angle=0.0, n_target=n_target, seed=1, end_rule=EndRule(),
+                                 options=(("damage_cap", damage_cap), ("eos", eos)))
         d = OUTDIR / spec.run_id
         rec = run_impact(spec, snapshots=str(d))
         last = sorted(d.glob("snap_*.nc"))[-1]
         row = {"velocity": v, "target_radius": R, "Q": rec["Q"], "n_target": n_target,
                "n_target_particles": rec["n_target_particles"], "n_impactor_particles": rec["n_impactor_particles"],
                "f": rec["largest_remnant_mass"] / rec["target_mass"], "end_time": rec["end_time"],
-               "end_reason": rec["end_reason"], "wall_time": rec["wall_time"]}
+               "end_reason": rec["end_reason"], "wall_time": rec["wall_time"], "eos": eos, "damage_cap": damage_cap}
         row.update(partition(last, rec["impactor_mass"], v, R))
         rows.append(row)
         print(json.dumps(row), flush=True)
@@ -85,10 +101,12 @@ def report(rows) -> str:
          "Head-on basalt on basalt; target material at the end of the run: KE in its centre-of-mass frame and "
          "internal energy over the impact energy E = m_p v^2/2, momentum over m_p v, mass fraction faster "
          "than the surface escape speed (relative to the target's centre of mass); f = M_lr/M_t.", "",
-         "| R (km) | Q (erg/g) | N_t + N_p | v (km/s) | f | KE_cm/E | U/E | P/(m_p v) | fraction > v_esc | t_end (s) | end |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (r["target_radius"], r["n_target"], r["velocity"])):
+         "| R (km) | Q (erg/g) | N_t + N_p | EOS | damage rule at the cap | v (km/s) | f | KE_cm/E | U/E | P/(m_p v) | fraction > v_esc | t_end (s) | end |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["target_radius"], r["n_target"], eos_of(r) != "tillotson", rule_of(r),
+                                         r["velocity"])):
         L.append(f"| {r['target_radius'] / 1e5:g} | {r['Q']:.3g} | {r['n_target_particles']} + {r['n_impactor_particles']} | "
+                 f"{eos_of(r)} | {rule_of(r)} | "
                  f"{r['velocity'] / 1e5:g} | {r['f']:.3f} | {r['ke_cm_over_E']:.3f} | {r['u_over_E']:.3f} | "
                  f"{r['p_over_mpv']:.3f} | {r['fast_fraction']:.3f} | {r['end_time']:.2f} | {r['end_reason']} |")
     return "\n".join(L) + "\n"
@@ -99,7 +117,12 @@ def main(argv=None):
     ap.add_argument("--radius", default="10km")
     ap.add_argument("--Q", default="1.18e8erg/g")
     ap.add_argument("--n-target", type=int, default=5000)
+    from sph.physics.eos import TABLE_EOS
+
+    ap.add_argument("--eos", default="tillotson", choices=list(TABLE_EOS),
+                    help="equation of state of both bodies (solver option eos; default tillotson)")
     ap.add_argument("--report-only", action="store_true")
+    add_cap_option(ap)
     args = ap.parse_args(argv)
     try:
         R = parse_quantity(args.radius, "length", "radius")
@@ -110,9 +133,8 @@ def main(argv=None):
         ap.error(f"need --radius > 0, --Q > 0 and --n-target >= 1 (got {R!r} cm, {Q!r} erg/g, {args.n_target})")
     rows = json.loads(RECORDS.read_text()) if RECORDS.is_file() else []
     if not args.report_only:
-        new = run_pair(R, Q, args.n_target)
-        keep = [r for r in rows if not any((r["velocity"], r["target_radius"], r["n_target"]) ==
-                                           (n["velocity"], n["target_radius"], n["n_target"]) for n in new)]
+        new = run_pair(R, Q, args.n_target, args.eos, args.damage_cap)
+        keep = [r for r in rows if not any(_key(r) == _key(n) for n in new)]
         rows = keep + new
         _atomic(RECORDS, json.dumps(rows, indent=1))
     _atomic(SUMMARY, report(rows))
