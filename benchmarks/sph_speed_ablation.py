@@ -30,6 +30,8 @@ projectile rule, default solver options and end rule):
              cold compression curve to second order, without its thermal pressure (no a rho E,
              b rho E/omega, no hot expanded branch); it asks whether the shocked material's
              thermal pressure, which grows with the impact speed, sets the speed dependence
+  base_45, murnaghan_45  base and murnaghan at 45 deg (projectile aimed at the contact point, the
+             campaigns' rule): Table III's ratio is one of angle averages, which 45 deg dominates
   cap_clamp  solver option damage_cap = "clamp" (``sph.physics.fracture.damage``): a predicted state
              past a particle's damage cap keeps the step's rate.  Every other variant runs with
              damage_cap = "rate", the rule of the campaigns and of the runs recorded before the
@@ -73,10 +75,15 @@ VARIANTS = {
     "shattered": ({"shattered": True}, {}, None),
     "cap_clamp": ({"damage_cap": "clamp"}, {}, None),
     "murnaghan": ({"eos": "murnaghan"}, {}, None),
+    "base_45": ({}, {}, None),
+    "murnaghan_45": ({"eos": "murnaghan"}, {}, None),
 }
 #: legend of a variant in the figure (its name otherwise)
 LABELS = {"base": "Tillotson (the campaigns' settings)", "murnaghan": "no thermal pressure (eos = murnaghan)",
+          "base_45": "Tillotson, 45 deg", "murnaghan_45": "no thermal pressure, 45 deg",
           "shattered": "pre-shattered target", "linear": "linear growth law"}
+#: impact angle (deg) of a variant; 0 (head-on) for the others
+ANGLES = {"base_45": 45.0, "murnaghan_45": 45.0}
 #: options of every variant unless it sets them: the campaigns' damage rule at the cap
 COMMON = {"damage_cap": EARLIER_CAP_RULE}
 SPEEDS = (3.0e5, 5.0e5)  # cm/s
@@ -98,9 +105,11 @@ def run_one(variant, v, R, Q, n_target):
 
     opts, er, n_imp = VARIANTS[variant]
     spec = ImpactSpec.from_Q(Q, material="basalt", impactor_material="basalt", velocity=v,
-                             target_radius=R, angle=0.0, n_target=n_target, n_impactor=n_imp, seed=1,
+                             target_radius=R, angle=ANGLES.get(variant, 0.0), n_target=n_target, n_impactor=n_imp,
+                             seed=1,
                              end_rule=replace(EndRule(), **er), options=tuple(sorted({**COMMON, **opts}.items())))
-    row = {"variant": variant, "velocity": v, "target_radius": R, "Q_nominal": Q, "n_target": n_target}
+    row = {"variant": variant, "velocity": v, "target_radius": R, "Q_nominal": Q, "n_target": n_target,
+           "angle": ANGLES.get(variant, 0.0)}
     t0 = time.perf_counter()
     try:
         rec = run_impact(spec)
@@ -220,7 +229,7 @@ def ratio_figure(rows, path=FIGURE) -> bool:
     ax.set_xscale("log")
     ax.set_xlabel("target radius R (km)")
     ax.set_ylabel("Q_D*(5 km/s) / Q_D*(3 km/s)")
-    ax.set_title("Speed dependence of Q_D*, basalt, head-on (benchmarks.sph_speed_ablation)", fontsize=9)
+    ax.set_title("Speed dependence of Q_D*, basalt, head-on unless marked (benchmarks.sph_speed_ablation)", fontsize=9)
     ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
     write_figure(fig, path)
