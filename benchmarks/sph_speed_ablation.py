@@ -217,20 +217,23 @@ def ratio_figure(rows, path=FIGURE) -> bool:
         return False
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = plt.subplots(figsize=(7.0, 5.4))
     radii = np.geomspace(min(R for v in series.values() for R, _ in v) / 1.5,
                          max(R for v in series.values() for R, _ in v) * 1.5, 60)
     paper = published_law("basalt", SPEEDS[1]).qdstar(radii) / published_law("basalt", SPEEDS[0]).qdstar(radii)
     ax.plot(radii / 1e5, paper, "k--", label="Table III laws (Shoemaker means)")
     for (var, n), pts in sorted(series.items()):
         R, r = np.array(pts).T
-        ax.plot(R / 1e5, r, "o-", label=f"{LABELS.get(var, var)}, {n} target particles")
+        oblique = ANGLES.get(var, 0.0) != 0.0      # oblique impacts: open markers, dashed
+        ax.plot(R / 1e5, r, "o--" if oblique else "o-", mfc="white" if oblique else None,
+                label=f"{LABELS.get(var, var)}, {n} target particles")
     ax.axhline(1.0, color="0.7", lw=0.8)
     ax.set_xscale("log")
     ax.set_xlabel("target radius R (km)")
     ax.set_ylabel("Q_D*(5 km/s) / Q_D*(3 km/s)")
     ax.set_title("Speed dependence of Q_D*, basalt, head-on unless marked (benchmarks.sph_speed_ablation)", fontsize=9)
-    ax.legend(fontsize=8, loc="lower left")
+    # below the axes, so that no legend covers a point
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
     fig.tight_layout()
     write_figure(fig, path)
     plt.close(fig)
