@@ -6,7 +6,7 @@ Run:  python -m benchmarks.sph_speed_block_steps [--n-target 42000] [--n-impacto
 The scene of ``benchmarks.sph_speed_steps`` (``sph impact --material basalt --velocity 3km/s
 --radius 10km --angle 0 --Q 1.2e8erg/g``, seed 1) is run to ``--t-end`` with the global step of the
 solver.  After every step each particle's own limit is taken from the rates of the last
-evaluation, with the integrator's three limits (``sph.core.integrate._dt_limits``):
+evaluation, with the integrator's three limits (``Integrator.particle_timesteps``):
 
     dt_i = min(C h_i / (c_i + 1.2 (alpha c_i + beta maxmu_i)),  C_a sqrt(h_i / |a_i|),  C_rho rho_i / |drho_i/dt|)
 
@@ -36,21 +36,6 @@ import numpy as np
 from qdstar.atomic import write_text
 
 OUT = Path(__file__).resolve().parent / "results" / "sph_speed_block_steps.md"
-
-
-def own_limits(integ) -> np.ndarray:
-    """(N,) s: every particle's own step limit from the last evaluation's rates."""
-    p = integ.p
-    sig = p.cs + 1.2 * (integ.alpha * p.cs + integ.beta * integ.maxmu)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = np.where(sig > 0, p.h / sig, np.inf)
-        a = np.sqrt(np.einsum("ij,ij->i", p.dv, p.dv))
-        t2 = np.where(a > 0, np.sqrt(p.h / a), np.inf)
-        t3 = np.where(p.drho != 0, p.rho / np.abs(p.drho), np.inf)
-    ex = integ._rho_exempt
-    if ex.shape[0]:
-        t3 = np.where((p.rho <= ex) & (p.drho < 0), np.inf, t3)
-    return np.minimum(np.minimum(integ.courant * t1, integ.accel_courant * t2), integ.density_courant * t3)
 
 
 def work_fractions(dti: np.ndarray, levels: int) -> tuple[float, float]:
@@ -86,7 +71,7 @@ def main(argv=None):
     rows = []
 
     def record(s):
-        rows.append((s.t,) + work_fractions(own_limits(s.integrator), args.levels))
+        rows.append((s.t,) + work_fractions(s.integrator.particle_timesteps(), args.levels))
 
     t0 = time.perf_counter()
     sim.run(t_end, progress=True, callback=record)

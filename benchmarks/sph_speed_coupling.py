@@ -33,6 +33,11 @@ from qdstar.atomic import write_text as _atomic
 from qdstar.units import parse_quantity
 
 from benchmarks._cap_rule import add_option as add_cap_option, rule_of
+from sph.physics.eos import TABLE_EOS
+from sph.runs.solver import SOLVER_OPTIONS
+
+#: the impact solver's equation of state, that of the records made before the option
+DEFAULT_EOS = SOLVER_OPTIONS["eos"]
 
 HERE = Path(__file__).resolve().parent
 OUTDIR = HERE / "output" / "sph_speed_coupling"
@@ -64,15 +69,15 @@ def partition(snapshot, m_p: float, v_imp: float, radius: float) -> dict:
 
 
 def eos_of(record: dict) -> str:
-    """The equation of state a record was made with (records before the option: Tillotson)."""
-    return record.get("eos", "tillotson")
+    """The equation of state a record was made with (records before the option: the default)."""
+    return record.get("eos", DEFAULT_EOS)
 
 
 def _key(r):
     return (r["velocity"], r["target_radius"], r["n_target"], eos_of(r), rule_of(r))
 
 
-def run_pair(R, Q, n_target, eos="tillotson", damage_cap="clamp"):
+def run_pair(R, Q, n_target, eos, damage_cap):
     from sph.runs.end_rule import EndRule
     from sph.runs.run import run_impact
     from sph.runs.spec import ImpactSpec
@@ -103,7 +108,7 @@ def report(rows) -> str:
          "than the surface escape speed (relative to the target's centre of mass); f = M_lr/M_t.", "",
          "| R (km) | Q (erg/g) | N_t + N_p | EOS | damage rule at the cap | v (km/s) | f | KE_cm/E | U/E | P/(m_p v) | fraction > v_esc | t_end (s) | end |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (r["target_radius"], r["n_target"], eos_of(r) != "tillotson", rule_of(r),
+    for r in sorted(rows, key=lambda r: (r["target_radius"], r["n_target"], eos_of(r) != DEFAULT_EOS, rule_of(r),
                                          r["velocity"])):
         L.append(f"| {r['target_radius'] / 1e5:g} | {r['Q']:.3g} | {r['n_target_particles']} + {r['n_impactor_particles']} | "
                  f"{eos_of(r)} | {rule_of(r)} | "
@@ -117,10 +122,8 @@ def main(argv=None):
     ap.add_argument("--radius", default="10km")
     ap.add_argument("--Q", default="1.18e8erg/g")
     ap.add_argument("--n-target", type=int, default=5000)
-    from sph.physics.eos import TABLE_EOS
-
-    ap.add_argument("--eos", default="tillotson", choices=list(TABLE_EOS),
-                    help="equation of state of both bodies (solver option eos; default tillotson)")
+    ap.add_argument("--eos", default=DEFAULT_EOS, choices=list(TABLE_EOS),
+                    help=f"equation of state of both bodies (solver option eos; default {DEFAULT_EOS})")
     ap.add_argument("--report-only", action="store_true")
     add_cap_option(ap)
     args = ap.parse_args(argv)

@@ -275,16 +275,10 @@ def _scene_args(p):
                         "shear or tensile strength; sph.setup.impact")
 
 
-def _growth_law(args):
-    """The --growth-law value checked (None: the solver's default)."""
-    if args.growth_law is None:
-        return None
-    from sph.physics.fracture.damage import FractureParams
-
-    try:
-        return FractureParams(growth_law=args.growth_law).growth_law
-    except ValueError as e:
-        raise ValueError(f"--{e}".replace("--growth_law=", "--growth-law=", 1)) from None
+#: the solver options set by a flag of impact/qdstar whose value check_options checks; with --shattered
+#: they change the outcome, so they enter the fingerprint of qdstar's run files
+_CHECKED_FLAGS = ("growth_law", "remnant_seed", "eos")
+_SCENE_FLAGS = _CHECKED_FLAGS + ("shattered",)
 
 
 def _checked_flag(args, key):
@@ -322,8 +316,9 @@ def _base_spec(args, impactor_mass=None):
     R = parse_quantity(args.radius, "length", "radius")
     threads = _threads(args)
     options = (("threads", threads),) if threads is not None and args.synthetic is None else ()
-    for key, value in (("growth_law", _growth_law(args)), ("remnant_seed", _checked_flag(args, "remnant_seed")),
-                       ("eos", _checked_flag(args, "eos")), ("shattered", True if args.shattered else None)):
+    flags = {key: _checked_flag(args, key) for key in _CHECKED_FLAGS}
+    flags["shattered"] = True if args.shattered else None
+    for key, value in flags.items():
         if value is not None:
             options = tuple(sorted(options + ((key, value),)))
     if impactor_mass is None:
@@ -476,7 +471,7 @@ def _qdstar(args) -> int:
     # (the integrator itself still takes 1 below SERIAL_BELOW particles unless --threads forces N)
     threads = args.threads if args.threads is not None else (os.cpu_count() or 1)
     # the options that change the outcome enter the fingerprint of the run files (sph.runs.campaign)
-    scene = {k: v for k, v in base.options if k in ("growth_law", "remnant_seed", "eos", "shattered")}
+    scene = {k: v for k, v in base.options if k in _SCENE_FLAGS}
     camp = Campaign(name="qdstar", mode="qdstar", groups=[base], driver=driver, runner=runner_cfg,
                     end_rule=base.end_rule, cluster={"threads_per_worker": threads}, scene=scene)
     out = run_campaign(camp, args.output, runs_dir=args.runs_dir, executor="serial", progress=not _quiet(args),

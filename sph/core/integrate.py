@@ -409,6 +409,20 @@ def _eos_skip(act, iso, rho, u, mat, kind, par, P, cs, rho_e, u_e):
             u_e[i] = u[i]
 
 
+@njit(cache=True, inline="always")
+def _own_limits(i, h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt):
+    """Particle i's (h/(c + 1.2(alpha c + beta maxmu)), sqrt(h/|a|), rho/|drho/dt|) in s, before the
+    Courant factors; see :func:`_dt_limits` for ``rho_exempt``."""
+    sig = cs[i] + 1.2 * (alpha * cs[i] + beta * maxmu[i])
+    t1 = h[i] / sig if sig > 0.0 else np.inf
+    a = math.sqrt(dv[i, 0] ** 2 + dv[i, 1] ** 2 + dv[i, 2] ** 2)
+    t2 = math.sqrt(h[i] / a) if a > 0.0 else np.inf
+    t3 = rho[i] / abs(drho[i]) if drho[i] != 0.0 else np.inf
+    if rho_exempt.shape[0] > 0 and rho[i] <= rho_exempt[i] and drho[i] < 0.0:
+        t3 = np.inf
+    return t1, t2, t3
+
+
 @njit(cache=True)
 def _dt_limits(h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt):
     """(min_i h/(c + 1.2(alpha c + beta maxmu)), min_i sqrt(h/|a|), min_i rho/|drho/dt|) in s.
@@ -417,23 +431,23 @@ def _dt_limits(h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt):
     of the density limit (those near the density floor, which protects their density instead); a
     compressed one stays in it, which bounds every particle's relative change of rho (and of h,
     dh/h = -drho/(dim rho)) per step by the density limit."""
-    n = h.shape[0]
-    exempt = rho_exempt.shape[0] > 0
     dtc = np.inf
     dta = np.inf
     dtr = np.inf
-    for i in range(n):
-        sig = cs[i] + 1.2 * (alpha * cs[i] + beta * maxmu[i])
-        t1 = h[i] / sig if sig > 0.0 else np.inf
-        a = math.sqrt(dv[i, 0] ** 2 + dv[i, 1] ** 2 + dv[i, 2] ** 2)
-        t2 = math.sqrt(h[i] / a) if a > 0.0 else np.inf
-        t3 = rho[i] / abs(drho[i]) if drho[i] != 0.0 else np.inf
-        if exempt and rho[i] <= rho_exempt[i] and drho[i] < 0.0:
-            t3 = np.inf
+    for i in range(h.shape[0]):
+        t1, t2, t3 = _own_limits(i, h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt)
         dtc = min(dtc, t1)
         dta = min(dta, t2)
         dtr = min(dtr, t3)
     return dtc, dta, dtr
+
+
+@njit(cache=True)
+def _particle_dt(h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt, c_c, c_a, c_r, out):
+    """out[i] = min(c_c t1, c_a t2, c_r t3) of particle i's own limits (:func:`_own_limits`), s."""
+    for i in range(h.shape[0]):
+        t1, t2, t3 = _own_limits(i, h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt)
+        out[i] = min(c_c * t1, min(c_a * t2, c_r * t3))
 
 
 @njit(cache=True)
@@ -744,6 +758,15 @@ class Integrator:
             parts[name] = float(mod.max_dt(p))
         self.dt_parts = parts
         return min(parts.values())
+
+    def particle_timesteps(self) -> np.ndarray:
+        """(N,) s: every particle's own step from the current rates, by the three limits of
+        :meth:`timestep` (the modules' limits are global); their minimum is those limits' part of it."""
+        p = self.p
+        out = np.empty(p.n)
+        _particle_dt(p.h, p.cs, self.maxmu, p.dv, p.rho, p.drho, self.alpha, self.beta, self._rho_exempt,
+                     self.courant, self.accel_courant, self.density_courant, out)
+        return out
 
     def invalidate(self) -> None:
         """The state was changed from outside: re-evaluate and rebuild neighbours next step.

@@ -126,12 +126,12 @@ def tillotson(name: str, cs2_floor_frac: float = 1e-2, p_min: float = -np.inf, r
     m = _table_material(name)
     if not (0.0 <= cs2_floor_frac < 1.0):
         raise ValueError(f"cs2_floor_frac={cs2_floor_frac!r} is not allowed; it must be in [0, 1)")
-    _check_rho_limit(rho_limit)
+    rho_limit = _check_rho_limit(rho_limit)
     if not isinstance(clamp_negative_energy, (bool, np.bool_)):
         raise ValueError(f"clamp_negative_energy={clamp_negative_energy!r} is not allowed; it must be a bool")
     params = dict(rho0=m.rho0, A=m.A, B=m.B, E0=m.E0, E_iv=m.E_iv, E_cv=m.E_cv, a=m.a, b=m.b,
                   alpha=m.alpha, beta=m.beta, cs2_floor_frac=float(cs2_floor_frac), p_min=float(p_min),
-                  rho_limit=float(rho_limit), clamp_negative_energy=bool(clamp_negative_energy),
+                  rho_limit=rho_limit, clamp_negative_energy=bool(clamp_negative_energy),
                   shear_modulus=m.shear_modulus)
     return EOSMaterial(m.name, "tillotson", params, source=f"qdstar.tables.material({m.name!r})")
 

@@ -1,13 +1,14 @@
 """The ceiling of individual time steps (``benchmarks.sph_speed_block_steps``) measures what it says.
 
-* Its per-particle limits use the integrator's three limits: their minimum is the integrator's own
-  step (``Integrator.timestep``) on an impact scene, before and after the contact, to round-off.
+* Its per-particle limits (``Integrator.particle_timesteps``) are the integrator's three limits:
+  their minimum is the integrator's own step (``Integrator.timestep``) on an impact scene, before and
+  after the contact, to round-off.
 * The work fraction of power-of-two levels and of exact steps on hand-made limits.
 """
 import numpy as np
 import pytest
 
-from benchmarks.sph_speed_block_steps import own_limits, work_fractions
+from benchmarks.sph_speed_block_steps import work_fractions
 
 
 def test_work_fractions_of_known_limits():
@@ -20,7 +21,7 @@ def test_work_fractions_of_known_limits():
     assert work_fractions(np.full(5, 7.0), levels=6) == (1.0, 1.0)
 
 
-def test_own_limits_reproduce_the_integrators_step():
+def test_particle_timesteps_reproduce_the_integrators_step():
     from sph.runs.solver import build
     from sph.runs.spec import ImpactSpec
 
@@ -34,7 +35,7 @@ def test_own_limits_reproduce_the_integrators_step():
         integ.evaluate(sim.t)
         dt = integ.timestep()
         core = min(v for k, v in integ.dt_parts.items() if k in ("courant", "acceleration", "density"))
-        lim = own_limits(integ)
+        lim = integ.particle_timesteps()
         assert lim.shape == (sim.p.n,) and np.all(lim > 0)
         assert lim.min() == pytest.approx(core, rel=1e-12)
         assert dt <= core

@@ -6,6 +6,8 @@ solver key ``eos = "murnaghan"``; docs/method.md#eos-ablation).
 * rho_limit: P = 0 below rho_limit rho0, the uncut c^2 there; elsewhere the plain formula.
 * The impact solver builds it for every material of the scene and refuses an unknown ``eos``.
 """
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -62,7 +64,7 @@ def test_impact_solver_option():
     assert sopt["eos"] == "murnaghan"
     assert sorted(mt.name for mt in mats) == ["basalt", "ice"]
     assert all(mt.kind == "murnaghan" and mt.params["rho_limit"] == 0.9 for mt in mats)
-    _, sim_t, _ = build(spec.__class__(**{**spec.__dict__, "options": ()}))
+    _, sim_t, _ = build(replace(spec, options=()))
     assert all(mt.kind == "tillotson" for mt in sim_t.integrator.materials)
     with pytest.raises(ValueError, match="eos='anéos' is not allowed"):
         check_options({"eos": "anéos"})
@@ -90,20 +92,12 @@ def test_campaign_fingerprint_changes_only_for_the_ablation():
 
 
 def test_cli_flag_reaches_the_spec_and_a_bad_value_is_one_line(tmp_path):
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
     from sph.cli import _base_spec, build_parser
+    from tests.test_cli_inputs import command, one_error_line
 
     scene = ["--velocity", "3km/s", "--radius", "3m", "--angle", "45", "--n-target", "1000", "--Q", "1e7erg/g"]
     spec = _base_spec(build_parser().parse_args(["impact", *scene, "--eos", "murnaghan"]))
     assert dict(spec.options) == {"eos": "murnaghan"}
-    root = Path(__file__).resolve().parents[2]
-    env = {**os.environ, "PYTHONPATH": str(root), "NUMBA_CACHE_DIR": str(root / ".numba_cache")}
-    r = subprocess.run([sys.executable, "-m", "sph.cli", "impact", *scene, "--eos", "aneos", "-o", "x.nc"],
-                       cwd=tmp_path, env=env, capture_output=True, text=True)
-    assert r.returncode == 2 and r.stderr.strip().splitlines() == [
-        "sph: error: --eos='aneos' is not allowed; use one of tillotson, murnaghan"], r.stderr
+    r = command("sph", "impact", *scene, "--eos", "aneos", "-o", "x.nc", cwd=tmp_path)
+    assert one_error_line(r, "sph") == "sph: error: --eos='aneos' is not allowed; use one of tillotson, murnaghan"
     assert list(tmp_path.iterdir()) == []
