@@ -16,9 +16,11 @@ rewrites ``results.nc`` (atomic) with every finished run of the campaign, in a d
 
 Resume.  On start, the run files already in ``runs/`` are read; each group replays them through
 its search (the search is deterministic: the same records give the same next proposal), so a
-killed campaign continues where it stopped and never repeats a finished run.  Each run file
-carries a fingerprint of the settings that change its outcome (runner, end rule, scene options);
-a file with another fingerprint is an error, not silently reused.
+killed campaign continues where it stopped and never repeats a finished run; nor does a task that
+dask runs a second time after losing the worker that held its result (the task reads its run file
+back, :func:`_execute_run`).  Each run file carries a fingerprint of the settings that change its
+outcome (runner, end rule, scene options); a file with another fingerprint is an error, not
+silently reused.
 
 Executors: ``"dask"`` (default) and ``"serial"`` (in-process, for tests and debugging).  The dask
 workers come from the engine of the ``[cluster]`` table (:func:`parse_cluster`): ``"local"`` (a
@@ -801,7 +803,20 @@ def read_run_file(path) -> tuple[dict, dict]:
 def _execute_run(spec: ImpactSpec, runner_cfg, runs_dir: str, attrs: dict, threads: int = 1,
                  reaccumulate: ReaccumulateOption | None = None) -> dict:
     """Task body: run one impact (and its N-body phase in runs/<run_id>.nbody, ``sph.runs.handoff``)
-    and write runs/<run_id>.nc atomically before returning its record."""
+    and write runs/<run_id>.nc atomically before returning its record.
+
+    A run whose file is already there with this campaign's fingerprint is not run again: its
+    record is read back.  dask recomputes a finished task whose result lived only on a worker that
+    was lost before the client fetched it (a nanny restarts workers that missed their heartbeats,
+    e.g. after the campaign was paused with SIGSTOP); the file written before that loss is the run."""
+    path = Path(runs_dir) / f"{spec.run_id}.nc"
+    if path.exists():
+        rec, file_attrs = read_run_file(path)
+        if file_attrs.get("campaign_fingerprint") != attrs.get("campaign_fingerprint"):
+            raise ValueError(f"run file {str(path)!r} was made with other runner/scene/end-rule settings "
+                             f"(fingerprint {file_attrs.get('campaign_fingerprint')!r} != "
+                             f"{attrs.get('campaign_fingerprint')!r}); use another runs directory")
+        return rec
     if threads:
         try:
             import numba

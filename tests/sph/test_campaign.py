@@ -15,7 +15,7 @@ import pytest
 import xarray as xr
 
 from qdstar.results import read_results, validate
-from sph.runs.campaign import load_campaign, parse_campaign, read_run_file, run_campaign
+from sph.runs.campaign import _execute_run, load_campaign, parse_campaign, read_run_file, run_campaign
 from sph.runs.driver import LawQDStar
 from sph.runs.run import SyntheticRunner
 
@@ -176,6 +176,63 @@ def test_sigkill_on_dask_then_resume_equals_uninterrupted(tmp_path):
     a = comparable(read_results(tmp_path / "ref" / "results.nc"))
     b = comparable(read_results(out))
     xr.testing.assert_identical(a, b)
+
+
+class _MarkingRunner:
+    """The unit campaign's synthetic runner, leaving one file per call in ``marks`` (the calls of a
+    runner in a worker process are not visible in this one)."""
+
+    def __init__(self, marks):
+        self.marks = str(marks)
+
+    def __call__(self, spec, **kw):
+        (Path(self.marks) / f"runner-{os.getpid()}-{time.monotonic_ns()}").touch()
+        return SyntheticRunner(LawQDStar(2.0), model="logistic", noise=0.02)(spec, **kw)
+
+
+def _marked_task(marks, *args):
+    """`_execute_run`, leaving one file per start of the task in ``marks``."""
+    (Path(marks) / f"task-{os.getpid()}-{time.monotonic_ns()}").touch()
+    return _execute_run(*args)
+
+
+def _first_run(tmp_path):
+    camp = load_campaign(write_toml(tmp_path))
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    return camp, camp.search(0).propose_batch()[0], runs, {"campaign_fingerprint": camp.fingerprint}
+
+
+def test_a_run_whose_file_is_there_is_read_not_run(tmp_path):
+    camp, spec, runs, attrs = _first_run(tmp_path)
+    counting = SyntheticRunner(LawQDStar(2.0), model="logistic", noise=0.02)
+    first = _execute_run(spec, counting, str(runs), attrs)
+    again = _execute_run(spec, counting, str(runs), attrs)
+    assert counting.calls == 1 and again == first
+    with pytest.raises(ValueError, match="other runner/scene/end-rule settings"):
+        _execute_run(spec, counting, str(runs), {"campaign_fingerprint": "other"})
+    assert counting.calls == 1
+
+
+def test_a_task_dask_recomputes_after_losing_its_worker_does_not_rerun(tmp_path):
+    """A finished run whose result lived only on a worker that is then restarted (as a nanny
+    restarts workers that missed their heartbeats after a SIGSTOP pause): dask starts the task a
+    second time; the run itself must not be made twice."""
+    distributed = pytest.importorskip("distributed")
+    camp, spec, runs, attrs = _first_run(tmp_path)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
+        fut = client.submit(_marked_task, str(marks), spec, _MarkingRunner(marks), str(runs), attrs, 1, None,
+                            pure=False)
+        distributed.wait(fut, timeout=60)
+        first = read_run_file(runs / f"{spec.run_id}.nc")[0]
+        client.restart_workers(list(client.scheduler_info()["workers"]))
+        rec = fut.result(timeout=60)
+    assert len(list(marks.glob("task-*"))) == 2  # the loss happened: dask started the task again
+    assert len(list(marks.glob("runner-*"))) == 1  # but the run was made once
+    assert rec == first
 
 
 def test_run_file_round_trip(tmp_path):
