@@ -6,7 +6,8 @@ Reads every run file of ``data/reproduction/resolution_study/runs/`` (written by
 ``examples/resolution_study_*.toml``), the 0-deg 1 and 10 km groups of the paper-resolution
 campaign (``data/reproduction/paper_resolution/runs/``, the solver's current defaults) and the
 fixed-Q ablation records
-(``benchmarks/results/sph_speed_ablation.json``, variant ``base``), and writes
+(``benchmarks/results/sph_speed_ablation.json``, variant ``earlier_defaults``: the settings the study's
+runs were made with), and writes
 ``benchmarks/results/resolution_study_data.md``:
 
 1. Q_D* per (speed, radius, target particles) by the paper's rule (Benz & Asphaug 1999 Sect. 4.1:
@@ -134,7 +135,7 @@ def main():
     pairs = {}
     if ABLATION.is_file():
         for r in json.loads(ABLATION.read_text()):
-            if r.get("variant") == "base" and not r.get("error") and abs(r["Q_nominal"] - Q_FIXED) < 1e-6 * Q_FIXED \
+            if r.get("variant") == "earlier_defaults" and not r.get("error") and abs(r["Q_nominal"] - Q_FIXED) < 1e-6 * Q_FIXED \
                     and r["target_radius"] == 1.0e6:
                 pairs.setdefault(_nominal(r["n_target_particles"]), {})[r["velocity"]] = r
     for r in recs:

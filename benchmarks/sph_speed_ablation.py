@@ -30,6 +30,9 @@ projectile rule, default solver options and end rule):
              cold compression curve to second order, without its thermal pressure (no a rho E,
              b rho E/omega, no hot expanded branch); it asks whether the shocked material's
              thermal pressure, which grows with the impact speed, sets the speed dependence
+  earlier_defaults  the solver settings of the 5000-particle reproduction and of the resolution
+             study's runs (``sph.runs.solver.EARLIER_DEFAULTS``: no low-density rules, the bound
+             aggregate seeded at the largest fragment): the 5000-particle row beside those runs
   base_45, murnaghan_45  base and murnaghan at 45 deg (projectile aimed at the contact point, the
              campaigns' rule): Table III's ratio is one of angle averages, which 45 deg dominates
   cap_clamp  solver option damage_cap = "clamp" (``sph.physics.fracture.damage``): a predicted state
@@ -38,7 +41,10 @@ projectile rule, default solver options and end rule):
              default changed, so that their records stay reproducible (``COMMON``)
 
 Every run is appended at once to ``benchmarks/results/sph_speed_ablation.json`` (atomic); a rerun
-skips what is there.  The summary ``benchmarks/results/sph_speed_ablation.md`` is rewritten after
+skips what is there.  Each record names the commit that made it (``solver_commit``; for records made
+before that field, ``first_committed``, the commit that first held it): a record is reproducible by
+the solver that made it, and records of different solvers are not compared (the 10 km pairs made
+before the low-density rules and the seed rule were made again with today's solver).  The summary ``benchmarks/results/sph_speed_ablation.md`` is rewritten after
 every run; ``sph_speed_ablation.png`` shows Q_D*(5 km/s)/Q_D*(3 km/s) against R for the variants with
 Q_D* at two or more radii (Table III's ratio beside them).  Wall times on the shared 2-core machine under load.
 """
@@ -56,6 +62,7 @@ from qdstar.atomic import write_text as _atomic
 from qdstar.units import parse_quantity
 
 from benchmarks._cap_rule import EARLIER as EARLIER_CAP_RULE
+from sph.runs.solver import EARLIER_DEFAULTS
 
 HERE = Path(__file__).resolve().parent
 RECORDS = HERE / "results" / "sph_speed_ablation.json"
@@ -75,6 +82,7 @@ VARIANTS = {
     "shattered": ({"shattered": True}, {}, None),
     "cap_clamp": ({"damage_cap": "clamp"}, {}, None),
     "murnaghan": ({"eos": "murnaghan"}, {}, None),
+    "earlier_defaults": (dict(EARLIER_DEFAULTS), {}, None),
     "base_45": ({}, {}, None),
     "murnaghan_45": ({"eos": "murnaghan"}, {}, None),
 }
@@ -122,7 +130,24 @@ def run_one(variant, v, R, Q, n_target):
         row["error"] = f"{type(e).__name__}: {e}"
         row["traceback"] = traceback.format_exc(limit=3)
     row["wall_total_s"] = time.perf_counter() - t0
+    row["solver_commit"] = solver_commit()
     return row
+
+
+def solver_commit() -> str:
+    """The checkout's commit (short hash, "+changes" when sph/ differs from it), or "unknown": a
+    record is reproducible only by the code that made it, and the solver's defaults change."""
+    import subprocess
+
+    root = HERE.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "sph"], cwd=root, capture_output=True,
+                               text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+changes" if dirty else "")
 
 
 def report(rows, slope):
