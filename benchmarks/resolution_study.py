@@ -135,7 +135,8 @@ def main():
     pairs = {}
     if ABLATION.is_file():
         for r in json.loads(ABLATION.read_text()):
-            if r.get("variant") == "earlier_defaults" and not r.get("error") and abs(r["Q_nominal"] - Q_FIXED) < 1e-6 * Q_FIXED \
+            if r.get("variant") == "earlier_defaults" and not r.get("error") and int(r.get("seed", 1)) == 1 \
+                    and abs(r["Q_nominal"] - Q_FIXED) < 1e-6 * Q_FIXED \
                     and r["target_radius"] == 1.0e6:
                 pairs.setdefault(_nominal(r["n_target_particles"]), {})[r["velocity"]] = r
     for r in recs:

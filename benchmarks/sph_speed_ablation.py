@@ -51,10 +51,12 @@ Q_D* at two or more radii (Table III's ratio beside them).  Wall times on the sh
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -97,16 +99,34 @@ COMMON = {"damage_cap": EARLIER_CAP_RULE}
 SPEEDS = (3.0e5, 5.0e5)  # cm/s
 
 
+@contextmanager
+def _records_lock():
+    """Exclusive lock around a read-modify-write of the records (two processes may run at once)."""
+    import fcntl
+
+    with open(RECORDS.with_suffix(".lock"), "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def _load():
     return json.loads(RECORDS.read_text()) if RECORDS.is_file() else []
 
 
+def seed_of(r) -> int:
+    """The random seed of a record (flaws, lattice); records made before seeds were varied: 1."""
+    return int(r.get("seed", 1))
+
+
 def _key(r):
     return (r["variant"], float(r["velocity"]), float(r["target_radius"]), float(r["Q_nominal"]),
-            int(r["n_target"]))
+            int(r["n_target"]), seed_of(r))
 
 
-def run_one(variant, v, R, Q, n_target):
+def run_one(variant, v, R, Q, n_target, seed=1):
     from sph.runs.end_rule import EndRule
     from sph.runs.run import run_impact
     from sph.runs.spec import ImpactSpec
@@ -114,10 +134,10 @@ def run_one(variant, v, R, Q, n_target):
     opts, er, n_imp = VARIANTS[variant]
     spec = ImpactSpec.from_Q(Q, material="basalt", impactor_material="basalt", velocity=v,
                              target_radius=R, angle=ANGLES.get(variant, 0.0), n_target=n_target, n_impactor=n_imp,
-                             seed=1,
+                             seed=seed,
                              end_rule=replace(EndRule(), **er), options=tuple(sorted({**COMMON, **opts}.items())))
     row = {"variant": variant, "velocity": v, "target_radius": R, "Q_nominal": Q, "n_target": n_target,
-           "angle": ANGLES.get(variant, 0.0)}
+           "angle": ANGLES.get(variant, 0.0), "seed": seed}
     t0 = time.perf_counter()
     try:
         rec = run_impact(spec)
@@ -158,13 +178,14 @@ def report(rows, slope):
          f"which at the local slope s = -df/dlnQ = {slope:g} means f(5) - f(3) = +{slope * math.log(1.67):.2f}.  "
          "'implied ratio' = exp((f5 - f3)/s); it assumes the base slope, so for a variant run at several Q "
          "the Q_D* table below is the measure.", "",
-         "| variant | R (km) | Q (erg/g) | N_t | N_p (3 / 5 km/s) | f (3 km/s) | f (5 km/s) | f5 - f3 | implied Q_D*(5)/Q_D*(3) | end (3 / 5) | wall (s) |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
+         "| variant | R (km) | Q (erg/g) | N_t | seed | N_p (3 / 5 km/s) | f (3 km/s) | f (5 km/s) | f5 - f3 | implied Q_D*(5)/Q_D*(3) | end (3 / 5) | wall (s) |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     groups = {}
     for r in rows:
-        groups.setdefault((r["variant"], r["target_radius"], r["Q_nominal"], r["n_target"]), {})[r["velocity"]] = r
+        groups.setdefault((r["variant"], r["target_radius"], r["Q_nominal"], r["n_target"], seed_of(r)), {})[r["velocity"]] = r
     order = list(VARIANTS)
-    for (var, R, Q, n), by_v in sorted(groups.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][3], order.index(kv[0][0]))):
+    for (var, R, Q, n, seed), by_v in sorted(groups.items(),
+                                             key=lambda kv: (kv[0][1], kv[0][2], kv[0][3], order.index(kv[0][0]), kv[0][4])):
         a, b = by_v.get(SPEEDS[0]), by_v.get(SPEEDS[1])
 
         def cell(r, k, fmt):
@@ -175,13 +196,45 @@ def report(rows, slope):
             return format(r[k], fmt)
         ok = a is not None and b is not None and not a.get("error") and not b.get("error")
         d = (b["f"] - a["f"]) if ok else None
-        L.append(f"| {var} | {R / 1e5:g} | {Q:.3g} | {n} | {cell(a, 'n_impactor_particles', 'd')} / "
+        L.append(f"| {var} | {R / 1e5:g} | {Q:.3g} | {n} | {seed} | {cell(a, 'n_impactor_particles', 'd')} / "
                  f"{cell(b, 'n_impactor_particles', 'd')} | {cell(a, 'f', '.3f')} | {cell(b, 'f', '.3f')} | "
                  f"{'' if d is None else format(d, '+.3f')} | {'' if d is None else format(math.exp(d / slope), '.2f')} | "
                  f"{cell(a, 'end_reason', 's')} / {cell(b, 'end_reason', 's')} | "
                  f"{sum(r['wall_total_s'] for r in by_v.values()):.0f} |")
+    L += seed_table(groups, slope)
     L += scan_table(rows)
     return "\n".join(L) + "\n"
+
+
+def seed_table(groups, slope):
+    """Lines of the seed scatter of the fixed-Q pairs run at two or more seeds, or none: mean and
+    sample standard deviation over seeds of f at each speed and of f5 - f3."""
+    by = {}
+    for (var, R, Q, n, seed), by_v in groups.items():
+        a, b = by_v.get(SPEEDS[0]), by_v.get(SPEEDS[1])
+        if a is not None and b is not None and not a.get("error") and not b.get("error"):
+            by.setdefault((var, R, Q, n), []).append((a["f"], b["f"]))
+    multi = {k: v for k, v in by.items() if len(v) >= 2}
+    if not multi:
+        return []
+    L = ["", "Seed scatter of the pairs run at two or more seeds (flaws and lattice drawn anew; mean +- sample "
+         "standard deviation over the seeds; the implied ratio of the mean f5 - f3):", "",
+         "| variant | R (km) | Q (erg/g) | N_t | seeds | f (3 km/s) | f (5 km/s) | f5 - f3 | implied Q_D*(5)/Q_D*(3) |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    order = list(VARIANTS)
+    for (var, R, Q, n), fs in sorted(multi.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][3], order.index(kv[0][0]))):
+        f3 = [x[0] for x in fs]
+        f5 = [x[1] for x in fs]
+        d = [y - x for x, y in fs]
+
+        def ms(xs, fmt):
+            m = sum(xs) / len(xs)
+            sd = math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1))
+            return m, f"{m:{fmt}} +- {sd:.3f}"
+        dm, dtxt = ms(d, "+.3f")
+        L.append(f"| {var} | {R / 1e5:g} | {Q:.3g} | {n} | {len(fs)} | {ms(f3, '.3f')[1]} | {ms(f5, '.3f')[1]} | "
+                 f"{dtxt} | {math.exp(dm / slope):.2f} |")
+    return L
 
 
 def scan_qdstar(rows, scans=None) -> dict:
@@ -194,9 +247,10 @@ def scan_qdstar(rows, scans=None) -> dict:
 
 
 def _scans(rows) -> dict:
+    """The Q_D* searches: seed 1's records per (variant, R, N_t) with >= 3 Q at both speeds."""
     scans = {}
     for r in rows:
-        if not r.get("error"):
+        if not r.get("error") and seed_of(r) == 1:
             scans.setdefault((r["variant"], r["target_radius"], r["n_target"]), {}).setdefault(r["velocity"], []).append(r)
     return {k: by_v for k, by_v in scans.items() if all(len({x["Q"] for x in by_v.get(v, [])}) >= 3 for v in SPEEDS)}
 
@@ -273,6 +327,10 @@ def main(argv=None):
     ap.add_argument("--n-target", type=int, default=5000)
     ap.add_argument("--slope", type=float, default=0.9, help="-df/dlnQ near f = 0.5 at 3 km/s (from the Q_D* search)")
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    ap.add_argument("--speeds", nargs="+", default=["3km/s", "5km/s"],
+                    help="impact speeds to run (of 3 and 5 km/s; two processes may run one each at once)")
+    ap.add_argument("--seeds", nargs="+", type=int, default=[1],
+                    help="random seeds (flaws, lattice) of each pair; the Q_D* searches use seed 1")
     ap.add_argument("--report-only", action="store_true")
     args = ap.parse_args(argv)
     try:
@@ -284,17 +342,27 @@ def main(argv=None):
         ap.error(f"--radius and --Q must be > 0 (got {R!r} cm, {Q!r} erg/g)")
     if args.n_target < 1:
         ap.error(f"--n-target {args.n_target} is not allowed; need >= 1")
+    if any(sd < 0 for sd in args.seeds):
+        ap.error(f"--seeds {args.seeds} is not allowed; need integers >= 0")
+    try:
+        speeds = [parse_quantity(x, "velocity", "speed") for x in args.speeds]
+    except ValueError as e:
+        ap.error(str(e))
+    if any(min(abs(v - w) for w in SPEEDS) > 1e-6 * v for v in speeds):
+        ap.error(f"--speeds {' '.join(args.speeds)} is not allowed; use 3km/s and/or 5km/s")
+    speeds = [min(SPEEDS, key=lambda w: abs(w - v)) for v in speeds]
     if not (math.isfinite(args.slope) and args.slope > 0):
         ap.error(f"--slope {args.slope} is not allowed; need a finite number > 0")
     rows = _load()
     if not args.report_only:
-        for var in args.variants:
-            for v in SPEEDS:
-                probe = {"variant": var, "velocity": v, "target_radius": R, "Q_nominal": Q, "n_target": args.n_target}
-                if any(_key(r) == _key(probe) for r in rows):
-                    continue
-                row = run_one(var, v, R, Q, args.n_target)
-                print(json.dumps({k: x for k, x in row.items() if k != "traceback"}), flush=True)
+        for var, seed, v in itertools.product(args.variants, args.seeds, speeds):
+            probe = {"variant": var, "velocity": v, "target_radius": R, "Q_nominal": Q, "n_target": args.n_target,
+                     "seed": seed}
+            if any(_key(r) == _key(probe) for r in rows):
+                continue
+            row = run_one(var, v, R, Q, args.n_target, seed)
+            print(json.dumps({k: x for k, x in row.items() if k != "traceback"}), flush=True)
+            with _records_lock():
                 rows = [r for r in _load() if _key(r) != _key(row)] + [row]
                 _atomic(RECORDS, json.dumps(rows, indent=1))
                 _atomic(SUMMARY, report(rows, args.slope))
