@@ -64,6 +64,7 @@ from qdstar.atomic import write_text as _atomic
 from qdstar.units import parse_quantity
 
 from benchmarks._cap_rule import EARLIER as EARLIER_CAP_RULE
+from benchmarks._provenance import solver_commit
 from sph.runs.solver import EARLIER_DEFAULTS
 
 HERE = Path(__file__).resolve().parent
@@ -152,22 +153,6 @@ def run_one(variant, v, R, Q, n_target, seed=1):
     row["wall_total_s"] = time.perf_counter() - t0
     row["solver_commit"] = solver_commit()
     return row
-
-
-def solver_commit() -> str:
-    """The checkout's commit (short hash, "+changes" when sph/ differs from it), or "unknown": a
-    record is reproducible only by the code that made it, and the solver's defaults change."""
-    import subprocess
-
-    root = HERE.parent
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "sph"], cwd=root, capture_output=True,
-                               text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("+changes" if dirty else "")
 
 
 def report(rows, slope):

@@ -35,6 +35,7 @@ from qdstar.atomic import write_text as _atomic
 from qdstar.units import parse_quantity
 
 from benchmarks._cap_rule import add_option as add_cap_option, rule_of
+from benchmarks._provenance import solver_commit
 from sph.physics.eos import TABLE_EOS
 from sph.runs.solver import SOLVER_OPTIONS
 
@@ -105,7 +106,8 @@ def run_pair(R, Q, n_target, eos, damage_cap):
         row = {"velocity": v, "target_radius": R, "Q": rec["Q"], "n_target": n_target,
                "n_target_particles": rec["n_target_particles"], "n_impactor_particles": rec["n_impactor_particles"],
                "f": rec["largest_remnant_mass"] / rec["target_mass"], "end_time": rec["end_time"],
-               "end_reason": rec["end_reason"], "wall_time": rec["wall_time"], "eos": eos, "damage_cap": damage_cap}
+               "end_reason": rec["end_reason"], "wall_time": rec["wall_time"], "eos": eos, "damage_cap": damage_cap,
+               "solver_commit": solver_commit()}
         row.update(partition(last, rec["impactor_mass"], v, R))
         rows.append(row)
         print(json.dumps(row), flush=True)
