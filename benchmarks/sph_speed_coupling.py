@@ -17,8 +17,9 @@ target's momentum over the projectile's m_p v; the mass fraction moving faster t
 surface escape speed relative to the target's centre of mass (and faster than 0.5, 2 and 4 times
 it); the "hot" mass, whose specific internal energy exceeds Tillotson's incipient-vaporisation energy
 E_iv, with its share faster than escape and its kinetic energy over E (the material whose thermal
-pressure the ``eos`` ablation removes); and f = M_lr/M_t (the analysis of the run record).  ``--eos murnaghan`` runs the same pair without Tillotson's thermal pressure (solver
-option ``eos``, ``docs/method.md#eos-ablation``).  Summary in ``benchmarks/results/sph_speed_coupling.md``
+pressure the ``eos`` ablation removes); and f = M_lr/M_t (the analysis of the run record).
+``--eos murnaghan`` runs the same pair without Tillotson's thermal pressure (solver option ``eos``,
+``docs/method.md#eos-ablation``).  Summary in ``benchmarks/results/sph_speed_coupling.md``
 (and ``.json``); records written before the two options existed are Tillotson runs with the earlier
 damage rule at the cap.
 """
