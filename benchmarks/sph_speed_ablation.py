@@ -2,6 +2,7 @@
 
 Run:  nice -n 10 python -m benchmarks.sph_speed_ablation [--radius 10km] [--Q 1.18e8erg/g]
                                                          [--n-target 5000] [--variants base linear ...]
+                                                         [--speeds 3km/s 5km/s] [--seeds 1 2 ...]
 
 Benz & Asphaug (1999, Table III, Sect. 4.1): in the gravity regime faster impacts of the same
 energy are less disruptive; at R = 10 km, Q_D*(5 km/s) / Q_D*(3 km/s) = 1.67 for basalt.  A Q_D*
@@ -44,9 +45,13 @@ Every run is appended at once to ``benchmarks/results/sph_speed_ablation.json`` 
 skips what is there.  Each record names the commit that made it (``solver_commit``; for records made
 before that field, ``first_committed``, the commit that first held it): a record is reproducible by
 the solver that made it, and records of different solvers are not compared (the 10 km pairs made
-before the low-density rules and the seed rule were made again with today's solver).  The summary ``benchmarks/results/sph_speed_ablation.md`` is rewritten after
-every run; ``sph_speed_ablation.png`` shows Q_D*(5 km/s)/Q_D*(3 km/s) against R for the variants with
-Q_D* at two or more radii (Table III's ratio beside them).  Wall times on the shared 2-core machine under load.
+before the low-density rules and the seed rule were made again with today's solver).  ``--seeds``
+repeats the pairs with other flaws and lattices (a seed-scatter table); the Q_D* searches are seed
+1's.  ``--speeds 3km/s`` (or ``5km/s``) runs one speed, so that two processes can share the work;
+the records are rewritten under a file lock.  The summary ``benchmarks/results/sph_speed_ablation.md``
+is rewritten after every run; ``sph_speed_ablation.png`` shows Q_D*(5 km/s)/Q_D*(3 km/s) against R
+for the variants with Q_D* at two or more radii (Table III's ratio beside them).  Wall times on the
+shared 2-core machine under load.
 """
 from __future__ import annotations
 
