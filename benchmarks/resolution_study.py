@@ -132,10 +132,12 @@ def main():
           "f5 - f3 = s ln r for a ratio r = Q_D*(5)/Q_D*(3); Table III's r = 1.67 means +0.46 at s = 0.9.", "",
           "| N_t + N_p (3 km/s) | f (3 km/s) | f (5 km/s) | f5 - f3 | s = -df/dlnQ (3 km/s) | implied ratio |",
           "|---|---|---|---|---|---|"]
+    from benchmarks.sph_speed_ablation import seed_of  # it imports this module's qdstar_of
+
     pairs = {}
     if ABLATION.is_file():
         for r in json.loads(ABLATION.read_text()):
-            if r.get("variant") == "earlier_defaults" and not r.get("error") and int(r.get("seed", 1)) == 1 \
+            if r.get("variant") == "earlier_defaults" and not r.get("error") and seed_of(r) == 1 \
                     and abs(r["Q_nominal"] - Q_FIXED) < 1e-6 * Q_FIXED \
                     and r["target_radius"] == 1.0e6:
                 pairs.setdefault(_nominal(r["n_target_particles"]), {})[r["velocity"]] = r

@@ -65,6 +65,8 @@ from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from qdstar.atomic import write_text as _atomic
 from qdstar.units import parse_quantity
 
@@ -213,18 +215,16 @@ def seed_table(groups, slope):
          "|---|---|---|---|---|---|---|---|---|"]
     order = list(VARIANTS)
     for (var, R, Q, n), fs in sorted(multi.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][3], order.index(kv[0][0]))):
-        f3 = [x[0] for x in fs]
-        f5 = [x[1] for x in fs]
-        d = [y - x for x, y in fs]
-
-        def ms(xs, fmt):
-            m = sum(xs) / len(xs)
-            sd = math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1))
-            return m, f"{m:{fmt}} +- {sd:.3f}"
-        dm, dtxt = ms(d, "+.3f")
-        L.append(f"| {var} | {R / 1e5:g} | {Q:.3g} | {n} | {len(fs)} | {ms(f3, '.3f')[1]} | {ms(f5, '.3f')[1]} | "
-                 f"{dtxt} | {math.exp(dm / slope):.2f} |")
+        f3, f5 = (np.array(x) for x in zip(*fs))
+        d = f5 - f3
+        L.append(f"| {var} | {R / 1e5:g} | {Q:.3g} | {n} | {len(fs)} | {_mean_sd(f3, '.3f')} | {_mean_sd(f5, '.3f')} | "
+                 f"{_mean_sd(d, '+.3f')} | {math.exp(d.mean() / slope):.2f} |")
     return L
+
+
+def _mean_sd(xs, fmt) -> str:
+    """'mean +- sample standard deviation' of ``xs``."""
+    return f"{xs.mean():{fmt}} +- {xs.std(ddof=1):.3f}"
 
 
 def scan_qdstar(rows, scans=None) -> dict:
@@ -272,8 +272,6 @@ def scan_table(rows):
 def ratio_figure(rows, path=FIGURE) -> bool:
     """Q_D*(5 km/s)/Q_D*(3 km/s) against R for every variant with Q_D* at both speeds at two or more
     radii, beside Table III's ratio; False (nothing written) if there is none."""
-    import numpy as np
-
     from qdstar.atomic import write_figure
     from qdstar.laws import published_law
 

@@ -48,6 +48,8 @@ OUTDIR = HERE / "output" / "sph_speed_coupling"
 RECORDS = HERE / "results" / "sph_speed_coupling.json"
 SUMMARY = HERE / "results" / "sph_speed_coupling.md"
 SPEEDS = (3.0e5, 5.0e5)
+#: both bodies' material (basalt on basalt, Benz & Asphaug 1999 Table II)
+MATERIAL = "basalt"
 #: speeds (in units of the target's escape speed) of the cumulative mass fractions reported
 FAST_MULTIPLES = (0.5, 2.0, 4.0)
 
@@ -71,7 +73,7 @@ def partition(snapshot, m_p: float, v_imp: float, radius: float) -> dict:
     v_esc = escape_speed(M, radius)
     speed = np.sqrt((dv * dv).sum(axis=1))
     fast = speed > v_esc
-    hot = u > _material("basalt").E_iv
+    hot = u > _material(MATERIAL).E_iv
     out = {"t": float(meta["time"]), "ke_cm_over_E": ke_cm / E, "u_over_E": float((m * u).sum()) / E,
            "p_over_mpv": float(np.linalg.norm(M * vcm)) / (m_p * v_imp),
            "fast_fraction": float(m[fast].sum()) / M, "v_esc": v_esc,
@@ -98,7 +100,7 @@ def run_pair(R, Q, n_target, eos, damage_cap):
 
     rows = []
     for v in SPEEDS:
-        spec = ImpactSpec.from_Q(Q, material="basalt", impactor_material="basalt", velocity=v, target_radius=R,
+        spec = ImpactSpec.from_Q(Q, material=MATERIAL, impactor_material=MATERIAL, velocity=v, target_radius=R,
                                  angle=0.0, n_target=n_target, seed=1, end_rule=EndRule(),
                                  options=(("damage_cap", damage_cap), ("eos", eos)))
         d = OUTDIR / f"{spec.run_id}_{eos}_{damage_cap}"

@@ -811,12 +811,7 @@ def _execute_run(spec: ImpactSpec, runner_cfg, runs_dir: str, attrs: dict, threa
     e.g. after the campaign was paused with SIGSTOP); the file written before that loss is the run."""
     path = Path(runs_dir) / f"{spec.run_id}.nc"
     if path.exists():
-        rec, file_attrs = read_run_file(path)
-        if file_attrs.get("campaign_fingerprint") != attrs.get("campaign_fingerprint"):
-            raise ValueError(f"run file {str(path)!r} was made with other runner/scene/end-rule settings "
-                             f"(fingerprint {file_attrs.get('campaign_fingerprint')!r} != "
-                             f"{attrs.get('campaign_fingerprint')!r}); use another runs directory")
-        return rec
+        return _read_own_run_file(path, attrs.get("campaign_fingerprint"))
     if threads:
         try:
             import numba
@@ -1383,21 +1378,28 @@ def _write_results(records: dict, order: dict, output: Path, attrs: dict) -> Non
         write_atomic(ds, output)
 
 
+def _read_own_run_file(path: Path, fingerprint: str) -> dict:
+    """The record of a run file made with this campaign's ``fingerprint``; an unreadable file or
+    one of other settings is a ValueError naming it."""
+    try:
+        rec, attrs = read_run_file(path)
+    except (ValueError, OSError) as e:
+        raise ValueError(f"run file {str(path)!r} is unreadable ({e}); delete it to redo that run") from None
+    if attrs.get("campaign_fingerprint") != fingerprint:
+        from sph.runs.solver import EARLIER_DEFAULTS
+
+        earlier = ", ".join(f"{k} = {json.dumps(v)}" for k, v in EARLIER_DEFAULTS.items())
+        raise ValueError(
+            f"run file {str(path)!r} was made with other runner/scene/end-rule settings "
+            f"(fingerprint {attrs.get('campaign_fingerprint')!r} != {fingerprint!r}); "
+            f"use another runs directory, or, for runs made before solver defaults changed, "
+            f"set their earlier values in [scene] ({earlier})")
+    return rec
+
+
 def _load_existing(runs_dir: Path, fingerprint: str) -> dict[str, dict]:
     out = {}
     for p in sorted(runs_dir.glob("*.nc")):
-        try:
-            rec, attrs = read_run_file(p)
-        except (ValueError, OSError) as e:
-            raise ValueError(f"run file {str(p)!r} is unreadable ({e}); delete it to redo that run") from None
-        if attrs.get("campaign_fingerprint") != fingerprint:
-            from sph.runs.solver import EARLIER_DEFAULTS
-
-            earlier = ", ".join(f"{k} = {json.dumps(v)}" for k, v in EARLIER_DEFAULTS.items())
-            raise ValueError(
-                f"run file {str(p)!r} was made with other runner/scene/end-rule settings "
-                f"(fingerprint {attrs.get('campaign_fingerprint')!r} != {fingerprint!r}); "
-                f"use another runs directory, or, for runs made before solver defaults changed, "
-                f"set their earlier values in [scene] ({earlier})")
+        rec = _read_own_run_file(p, fingerprint)
         out[rec["run_id"]] = rec
     return out
