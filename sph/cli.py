@@ -7,6 +7,7 @@
                [--remnant-seed fragment]   the bound aggregate's seed rule (sph.analysis.aggregates; also qdstar)
                [--shattered]               a pre-shattered target, D = 1 from the start (sph.setup.impact; also qdstar)
                [--eos murnaghan]           Tillotson's cold curve without its thermal pressure (sph.physics.eos; also qdstar)
+               [--yield-return ba94]       Benz & Asphaug 1994's von Mises factor (sph.physics.strength; also qdstar)
     sph qdstar --material basalt --velocity 3km/s --radius 3m --angle 45 --n-target 5000 -o qd.nc
     sph campaign examples/campaign_demo.toml -o results.nc [--scheduler tcp://host:8786] [--dry-run]
     sph reaccumulate RUN_OR_SNAPSHOT -o out.nc --time 1day            the N-body phase of a finished run
@@ -270,6 +271,10 @@ def _scene_args(p):
                    help="equation of state: tillotson (the default, the paper's) or murnaghan (each material's "
                         "Tillotson cold compression curve to second order, without thermal pressure: an "
                         "ablation); docs/method.md#eos-ablation")
+    p.add_argument("--yield-return", default=None, metavar="{radial,ba94}",
+                   help="return of a stress past the von Mises surface: radial (the default: onto the surface) "
+                        "or ba94 (Benz & Asphaug 1994's factor Y^2/(3 J2), below it: an ablation); "
+                        "sph.physics.strength")
     p.add_argument("--shattered", action="store_true",
                    help="the target starts fully damaged (D = 1, every flaw active): cohesionless rubble with no "
                         "shear or tensile strength; sph.setup.impact")
@@ -277,7 +282,7 @@ def _scene_args(p):
 
 #: the solver options set by a flag of impact/qdstar whose value check_options checks; with --shattered
 #: they change the outcome, so they enter the fingerprint of qdstar's run files
-_CHECKED_FLAGS = ("growth_law", "remnant_seed", "eos")
+_CHECKED_FLAGS = ("growth_law", "remnant_seed", "eos", "yield_return")
 _SCENE_FLAGS = _CHECKED_FLAGS + ("shattered",)
 
 

@@ -28,7 +28,7 @@ from qdstar.tables import material as _table_material
 from sph.physics.artificial_stress import artificial_stress_tensor
 from sph.physics.fracture.damage import (FractureParams, assign_body_flaws, damage_cap, damage_max_dt, damage_rates,
                      effective_stress_dcube)
-from sph.physics.strength import deviatoric_stress_rate, remove_below_density, von_mises_return
+from sph.physics.strength import YIELD_RETURNS, deviatoric_stress_rate, remove_below_density, von_mises_return
 
 __all__ = ["SolidMaterial", "Strength", "Fracture", "ArtificialStress", "solid_modules", "flaw_particles"]
 
@@ -109,13 +109,18 @@ class Strength(_Timed):
         that far is fragmented and carries no shear stress, as its Tillotson pressure is 0 there
         (``sph.physics.eos.tillotson(rho_limit=...)``; impact runs use 0.9 for both, the
         miluphcuda default, Schaefer et al. 2016).  0 = off; materials without rho0 are never cut.
+    yield_return : "radial" (onto the yield surface, the default) or "ba94" (Benz & Asphaug 1994's
+        factor Y^2/(3 J2)); ``sph.physics.strength``.
     """
 
     evolved = {"S": "dS"}
 
-    def __init__(self, materials, plastic: bool = True, rho_limit: float = 0.0):
+    def __init__(self, materials, plastic: bool = True, rho_limit: float = 0.0, yield_return: str = "radial"):
         self.materials = _as_solid_materials(materials)
         self.plastic = bool(plastic)
+        if yield_return not in YIELD_RETURNS:
+            raise ValueError(f"yield_return={yield_return!r} is not allowed; use one of {', '.join(YIELD_RETURNS)}")
+        self.yield_return = yield_return
         if not (isinstance(rho_limit, (int, float)) and 0.0 <= rho_limit < 1.0):
             raise ValueError(f"rho_limit={rho_limit!r} is not allowed; it must be a number in [0, 1) "
                              "(a fraction of rho0; 0 = off)")
@@ -149,7 +154,7 @@ class Strength(_Timed):
     def finish_step(self, p, t, dt):
         if self.plastic:
             t0 = self._tic()
-            von_mises_return(p.S, p.u, self.Y0, self.Em, p.mat, self._yielded)
+            von_mises_return(p.S, p.u, self.Y0, self.Em, p.mat, self._yielded, self.yield_return == "ba94")
             self._toc("finish_step", t0)
         if self.rho_limit > 0.0:
             self.n_removed = int(remove_below_density(p.S, p.dS[:0], p.rho, self.rho_cut, p.mat))
@@ -269,10 +274,10 @@ class ArtificialStress(_Timed):
 
 def solid_modules(materials, *, strength: bool = True, plastic: bool = True, fracture: bool = True,
                   fracture_params: FractureParams | None = None, lithostatic=(),
-                  artificial_stress: float | None = None, rho_limit: float = 0.0):
+                  artificial_stress: float | None = None, rho_limit: float = 0.0, yield_return: str = "radial"):
     """The solid modules in their required order (Fracture, ArtificialStress, Strength).
 
-    artificial_stress : eps (e.g. 0.3) or None for off; rho_limit : :class:`Strength`'s.
+    artificial_stress : eps (e.g. 0.3) or None for off; rho_limit, yield_return : :class:`Strength`'s.
     """
     mats = _as_solid_materials(materials)
     mods = []
@@ -281,7 +286,7 @@ def solid_modules(materials, *, strength: bool = True, plastic: bool = True, fra
     if artificial_stress is not None:
         mods.append(ArtificialStress(artificial_stress))
     if strength:
-        mods.append(Strength(mats, plastic=plastic, rho_limit=rho_limit))
+        mods.append(Strength(mats, plastic=plastic, rho_limit=rho_limit, yield_return=yield_return))
     return mods
 
 

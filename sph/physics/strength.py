@@ -18,7 +18,11 @@ Von Mises: J2 = S:S / 2; yield when sqrt(3 J2) > Y.  Radial return S <- f S with
 f = min(1, Y / sqrt(3 J2)), which puts the state exactly on the yield surface sqrt(3 J2) = Y.
 (Benz & Asphaug (1994) write f = min(1, Y^2 / (3 J2)); that is the factor by which
 J2 itself must shrink, i.e. the square of the factor for S.  Applied to S it over-relaxes the
-state to sqrt(3 J2) = Y^2/sqrt(3 J2_trial) < Y, so we use its square root.)
+state to sqrt(3 J2) = Y^2/sqrt(3 J2_trial) < Y, so we use its square root.  Their form is kept as
+an option, ``squared=True`` (solver key ``yield_return = "ba94"``; codes of the miluphcuda lineage
+apply it so): a trial state at k Y returns to Y/k instead of Y.  The two agree to first order in
+the overshoot (sqrt(3 J2_trial) = Y (1 + d): Y (1 - d) against Y), so they differ where one step
+carries the state far past the surface, as in a shock.)
 Melt softening: Y(u) = Y0 (1 - u / E_melt) for 0 <= u < E_melt, Y = 0 for u >= E_melt, Y = Y0 for
 u < 0 (u the specific internal energy in erg/g).
 """
@@ -29,7 +33,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["deviatoric_stress_rate", "von_mises_return", "yield_stress", "j2", "remove_below_density"]
+#: the return onto the yield surface: "radial" (S <- Y/sqrt(3 J2) S, onto the surface; the default)
+#: or "ba94" (S <- Y^2/(3 J2) S, Benz & Asphaug 1994's factor; an option, see the module docstring)
+YIELD_RETURNS = ("radial", "ba94")
+
+__all__ = ["YIELD_RETURNS", "deviatoric_stress_rate", "von_mises_return", "yield_stress", "j2", "remove_below_density"]
 
 
 @njit(cache=True, parallel=True)
@@ -75,12 +83,13 @@ def yield_stress(Y0, E_melt, u):
 
 
 @njit(cache=True, parallel=True)
-def von_mises_return(S, u, Y0_mat, Emelt_mat, mat, n_yielded):
+def von_mises_return(S, u, Y0_mat, Emelt_mat, mat, n_yielded, squared=False):
     """Radial return of ``S`` onto the (melt-softened) von Mises surface, in place.
 
     S (N,3,3) dyn/cm^2; u (N,) erg/g; Y0_mat, Emelt_mat (n_mat,) dyn/cm^2 and erg/g; mat (N,) int32.
     ``n_yielded (N,)`` int8 scratch: 1 where the particle was returned (diagnostic).
-    Materials with E_melt <= 0 are treated as strengthless (S = 0).
+    Materials with E_melt <= 0 are treated as strengthless (S = 0).  ``squared``: scale a state past
+    the surface by Y^2/(3 J2) (Benz & Asphaug 1994) instead of Y/sqrt(3 J2).
     """
     n = S.shape[0]
     for i in prange(n):
@@ -95,7 +104,7 @@ def von_mises_return(S, u, Y0_mat, Emelt_mat, mat, n_yielded):
         J2 *= 0.5
         n_yielded[i] = 0
         if 3.0 * J2 > Y * Y:
-            f = Y / math.sqrt(3.0 * J2) if J2 > 0.0 else 0.0
+            f = (Y * Y / (3.0 * J2) if squared else Y / math.sqrt(3.0 * J2)) if J2 > 0.0 else 0.0
             n_yielded[i] = 1
             for a in range(3):
                 for b in range(3):

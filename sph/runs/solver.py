@@ -13,7 +13,10 @@ the impact-level keys of :data:`IMPACT_ONLY`:
     1994-1999 Benz & Asphaug runs had none; fracture removes the tension that drives the tensile
     instability);
 ``courant`` (0.3), ``correction`` (False: no linear-consistency matrix on gradv),
-``plastic`` (True: von Mises yielding), ``gravity_analysis`` (True: bound aggregate in the analysis),
+``plastic`` (True: von Mises yielding), ``yield_return`` ("radial": a state past the yield surface
+is scaled back onto it; "ba94": by Benz & Asphaug 1994's factor Y^2/(3 J2), which over-relaxes it
+below the surface, ``sph.physics.strength``; an ablation added after results files had been
+committed, see ``ADDED_KEYS``), ``gravity_analysis`` (True: bound aggregate in the analysis),
 ``skip_isolated`` (True: particles with no neighbour move ballistically and skip the pair loops
 and the EOS; exact, see ``sph.core.integrate``), ``scheme`` ("midpoint", the default and what the
 reproduction campaigns used, or "leapfrog": one force evaluation per step, ``sph.core.integrate``),
@@ -84,7 +87,7 @@ IMPACT_SOLVER = SolverOptions(solid=True, skip_isolated=True, density_floor=1e-3
 #: yielding, the bound-aggregate analysis
 IMPACT_ONLY = {"artificial_stress": None, "plastic": True, "gravity_analysis": True, "rho_limit": 0.9,
                "clamp_negative_energy": True, "growth_law": FractureParams.growth_law, "remnant_seed": "largest",
-               "damage_cap": FractureParams.cap_rule, "eos": "tillotson"}
+               "damage_cap": FractureParams.cap_rule, "eos": "tillotson", "yield_return": "radial"}
 #: solver keys whose impact default changed after results files had been committed, with the value
 #: those files were made with.  A campaign's fingerprint (``sph.runs.campaign``) names the keys whose
 #: effective value differs from it, so runs of the two rules never share a runs directory; a
@@ -94,7 +97,7 @@ EARLIER_DEFAULTS = {"rho_limit": 0.0, "clamp_negative_energy": False, "remnant_s
 #: solver keys added after results files had been committed, whose default is what those files were
 #: made with: a campaign's fingerprint leaves such a key out when it has its default value, so a
 #: campaign file that sets it to the default keeps the fingerprint of one that does not
-ADDED_KEYS = ("growth_law", "eos")
+ADDED_KEYS = ("growth_law", "eos", "yield_return")
 #: every solver key of ``ImpactSpec.options`` with its default in an impact run
 SOLVER_OPTIONS = {**{k: v for k, v in asdict(IMPACT_SOLVER).items() if k not in ("artificial_stress", "dp")},
                   **IMPACT_ONLY}
@@ -129,7 +132,7 @@ def build(spec: ImpactSpec):
                                    fracture_params=FractureParams(growth_law=sopt["growth_law"],
                                                                   cap_rule=sopt["damage_cap"]),
                                    lithostatic=scene.lithostatic_modules(), artificial_stress=eps_as,
-                                   rho_limit=rho_limit)
+                                   rho_limit=rho_limit, yield_return=sopt["yield_return"])
     kw = {k: v for k, v in sopt.items() if k not in IMPACT_ONLY}
     if eps_as is not None:
         kw.update(artificial_stress=True, dp=float(scene.spacing[0]))

@@ -254,7 +254,7 @@ class ImpactSpec:
 def check_options(options) -> None:
     """The options checked before any work (the others are checked when the run is built):
     ``growth_law`` and ``damage_cap`` (``sph.physics.fracture.damage.FractureParams``), ``eos``
-    (``sph.physics.eos.TABLE_EOS``), ``remnant_seed``
+    (``sph.physics.eos.TABLE_EOS``), ``yield_return`` (``sph.physics.strength.YIELD_RETURNS``), ``remnant_seed``
     (``sph.analysis.aggregates.SEED_RULES``) and ``shattered`` (true or false,
     ``sph.setup.impact.build_impact``)."""
     opts = dict(options or ())
@@ -277,6 +277,12 @@ def check_options(options) -> None:
 
         if opts["eos"] not in TABLE_EOS:
             raise ValueError(f"eos={opts['eos']!r} is not allowed; use one of {', '.join(TABLE_EOS)}")
+    if "yield_return" in opts:
+        from sph.physics.strength import YIELD_RETURNS
+
+        if opts["yield_return"] not in YIELD_RETURNS:
+            raise ValueError(f"yield_return={opts['yield_return']!r} is not allowed; use one of "
+                             f"{', '.join(YIELD_RETURNS)}")
     if "shattered" in opts and not isinstance(opts["shattered"], bool):
         raise ValueError(f"shattered={opts['shattered']!r} is not allowed; use true or false")
 
