@@ -27,6 +27,14 @@ projectile rule, default solver options and end rule):
   shattered  a pre-shattered target (scene option shattered = true, ``sph.setup.impact``): D = 1 from
              the start, no shear or tensile strength; it asks whether fracture sets the speed
              dependence at all, or the hydrodynamic coupling alone
+  no_overburden  no lithostatic overburden in the fracture criterion (scene option lithostatic =
+             false; default "auto" gives it to targets from ~0.74 km, ``sph.setup.impact``): at
+             100 km the central overburden is ~90 times the weakest flaw's stress and shields the centre
+             from fracture; it asks whether that shielding sets the speed dependence at large sizes
+  ba94_return  solver option yield_return = "ba94" (``sph.physics.strength``): a stress past the von
+             Mises surface is scaled by Benz & Asphaug (1994)'s factor Y^2/(3 J2), below the surface,
+             instead of onto it; it asks whether the strength of the shocked, still intact material
+             sets the speed dependence (a pre-shattered target has the paper's sign at 100 km)
   murnaghan  solver option eos = "murnaghan" (``sph.physics.eos.murnaghan_from_tillotson``): Tillotson's
              cold compression curve to second order, without its thermal pressure (no a rho E,
              b rho E/omega, no hot expanded branch); it asks whether the shocked material's
@@ -90,8 +98,10 @@ VARIANTS = {
     "touching": ({"contact": "touching"}, {}, None),
     "seagen": ({"arrangement": "seagen"}, {}, None),
     "shattered": ({"shattered": True}, {}, None),
+    "no_overburden": ({"lithostatic": False}, {}, None),
     "cap_clamp": ({"damage_cap": "clamp"}, {}, None),
     "murnaghan": ({"eos": "murnaghan"}, {}, None),
+    "ba94_return": ({"yield_return": "ba94"}, {}, None),
     "earlier_defaults": (dict(EARLIER_DEFAULTS), {}, None),
     "base_45": ({}, {}, None),
     "murnaghan_45": ({"eos": "murnaghan"}, {}, None),
@@ -99,7 +109,9 @@ VARIANTS = {
 #: legend of a variant in the figure (its name otherwise)
 LABELS = {"base": "Tillotson (the campaigns' settings)", "murnaghan": "no thermal pressure (eos = murnaghan)",
           "base_45": "Tillotson, 45 deg", "murnaghan_45": "no thermal pressure, 45 deg",
-          "shattered": "pre-shattered target", "linear": "linear growth law"}
+          "shattered": "pre-shattered target", "no_overburden": "no overburden",
+          "ba94_return": "von Mises factor Y^2/(3 J2)",
+          "linear": "linear growth law"}
 #: impact angle (deg) of a variant; 0 (head-on) for the others
 ANGLES = {"base_45": 45.0, "murnaghan_45": 45.0}
 #: options of every variant unless it sets them: the campaigns' damage rule at the cap

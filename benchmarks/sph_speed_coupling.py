@@ -2,6 +2,7 @@
 
 Run:  nice -n 10 python -m benchmarks.sph_speed_coupling [--radius 10km] [--Q 1.18e8erg/g] [--n-target 5000]
                                                         [--eos tillotson|murnaghan] [--damage-cap clamp|rate]
+                                                        [--shattered] [--history 25]
 
 Benz & Asphaug (1999, Sect. 4.1) explain why faster impacts of the same energy are less disruptive
 in the gravity regime by "the greater efficiency of momentum coupling for slower impacts".  For
@@ -19,9 +20,14 @@ it); the "hot" mass, whose specific internal energy exceeds Tillotson's incipien
 E_iv, with its share faster than escape and its kinetic energy over E (the material whose thermal
 pressure the ``eos`` ablation removes); and f = M_lr/M_t (the analysis of the run record).
 ``--eos murnaghan`` runs the same pair without Tillotson's thermal pressure (solver option ``eos``,
-``docs/method.md#eos-ablation``).  Summary in ``benchmarks/results/sph_speed_coupling.md``
-(and ``.json``); records written before the two options existed are Tillotson runs with the earlier
-damage rule at the cap.
+``docs/method.md#eos-ablation``); ``--shattered`` with a pre-shattered target (scene option
+``shattered``: D = 1 from the start, no shear or tensile strength).  ``--history N`` writes a
+snapshot every N steps and records, at each, the time in units of the crossing time R/c_b
+(c_b = sqrt(A/rho0), the paper's wave speed, Sect. 3.1), the target's mass-weighted damage, its
+fraction with D >= 0.99, its mass fraction faster than escape and its KE_cm/E: when the target's
+velocity field is set against when it is fractured (table and ``sph_speed_coupling_history.png``).
+Summary in ``benchmarks/results/sph_speed_coupling.md`` (and ``.json``); records written before the
+options existed are Tillotson runs of intact targets with the earlier damage rule at the cap.
 """
 from __future__ import annotations
 
@@ -47,11 +53,14 @@ HERE = Path(__file__).resolve().parent
 OUTDIR = HERE / "output" / "sph_speed_coupling"
 RECORDS = HERE / "results" / "sph_speed_coupling.json"
 SUMMARY = HERE / "results" / "sph_speed_coupling.md"
+FIGURE = HERE / "results" / "sph_speed_coupling_history.png"
 SPEEDS = (3.0e5, 5.0e5)
 #: both bodies' material (basalt on basalt, Benz & Asphaug 1999 Table II)
 MATERIAL = "basalt"
 #: speeds (in units of the target's escape speed) of the cumulative mass fractions reported
 FAST_MULTIPLES = (0.5, 2.0, 4.0)
+#: times (in crossing times R/c_b) of the history table
+HISTORY_TIMES = (0.5, 1.0, 1.5, 2.0)
 
 
 def partition(snapshot, m_p: float, v_imp: float, radius: float) -> dict:
@@ -63,6 +72,7 @@ def partition(snapshot, m_p: float, v_imp: float, radius: float) -> dict:
     p, meta = read_snapshot(snapshot)
     tgt = np.asarray(p.body) == 0
     m = np.asarray(p.m)[tgt]
+    D = np.asarray(p.damage)[tgt]
     v = np.asarray(p.v)[tgt]
     u = np.asarray(p.u)[tgt]
     M = float(m.sum())
@@ -78,7 +88,8 @@ def partition(snapshot, m_p: float, v_imp: float, radius: float) -> dict:
            "p_over_mpv": float(np.linalg.norm(M * vcm)) / (m_p * v_imp),
            "fast_fraction": float(m[fast].sum()) / M, "v_esc": v_esc,
            "hot_fraction": float(m[hot].sum()) / M, "hot_fast_fraction": float(m[hot & fast].sum()) / M,
-           "hot_ke_cm_over_E": 0.5 * float((m[hot] * (dv[hot] * dv[hot]).sum(axis=1)).sum()) / E}
+           "hot_ke_cm_over_E": 0.5 * float((m[hot] * (dv[hot] * dv[hot]).sum(axis=1)).sum()) / E,
+           "damage_mean": float((m * D).sum()) / M, "damage_099_fraction": float(m[D >= 0.99].sum()) / M}
     for k in FAST_MULTIPLES:
         out[f"fraction_above_{k:g}_vesc"] = float(m[speed > k * v_esc].sum()) / M
     return out
@@ -89,31 +100,51 @@ def eos_of(record: dict) -> str:
     return record.get("eos", DEFAULT_EOS)
 
 
+def shattered_of(record: dict) -> bool:
+    """Whether a record's target was pre-shattered (records before the option: intact)."""
+    return bool(record.get("shattered", False))
+
+
 def _key(r):
-    return (r["velocity"], r["target_radius"], r["n_target"], eos_of(r), rule_of(r))
+    return (r["velocity"], r["target_radius"], r["n_target"], eos_of(r), rule_of(r), shattered_of(r))
 
 
-def run_pair(R, Q, n_target, eos, damage_cap):
+def crossing_time(radius: float) -> float:
+    """R / c_b (s), c_b = sqrt(A/rho0) of the material (Benz & Asphaug 1999 Sect. 3.1)."""
+    from qdstar.tables import material as _material
+
+    mat = _material(MATERIAL)
+    return radius / math.sqrt(mat.A / mat.rho0)
+
+
+def run_pair(R, Q, n_target, eos, damage_cap, shattered=False, history=0):
     from sph.runs.end_rule import EndRule
     from sph.runs.run import run_impact
     from sph.runs.spec import ImpactSpec
 
     rows = []
+    options = (("damage_cap", damage_cap), ("eos", eos)) + ((("shattered", True),) if shattered else ())
     for v in SPEEDS:
         spec = ImpactSpec.from_Q(Q, material=MATERIAL, impactor_material=MATERIAL, velocity=v, target_radius=R,
-                                 angle=0.0, n_target=n_target, seed=1, end_rule=EndRule(),
-                                 options=(("damage_cap", damage_cap), ("eos", eos)))
-        d = OUTDIR / f"{spec.run_id}_{eos}_{damage_cap}"
-        rec = run_impact(spec, snapshots=str(d))
-        last = sorted(d.glob("snap_*.nc"))[-1]
+                                 angle=0.0, n_target=n_target, seed=1, end_rule=EndRule(), options=options)
+        d = OUTDIR / f"{spec.run_id}_{eos}_{damage_cap}{'_shattered' if shattered else ''}"
+        for old in d.glob("snap_*.nc"):      # a rerun with another --history leaves no stale snapshots
+            old.unlink()
+        rec = run_impact(spec, snapshots=str(d), snapshot_every=history)
+        snaps = sorted(d.glob("snap_*.nc"))
         row = {"velocity": v, "target_radius": R, "Q": rec["Q"], "n_target": n_target,
                "n_target_particles": rec["n_target_particles"], "n_impactor_particles": rec["n_impactor_particles"],
                "f": rec["largest_remnant_mass"] / rec["target_mass"], "end_time": rec["end_time"],
                "end_reason": rec["end_reason"], "wall_time": rec["wall_time"], "eos": eos, "damage_cap": damage_cap,
-               "solver_commit": solver_commit()}
-        row.update(partition(last, rec["impactor_mass"], v, R))
+               "shattered": bool(shattered), "solver_commit": solver_commit()}
+        row.update(partition(snaps[-1], rec["impactor_mass"], v, R))
+        if history:
+            tc = crossing_time(R)
+            row["history"] = [{"t_over_crossing": b["t"] / tc, **{k: b[k] for k in (
+                "damage_mean", "damage_099_fraction", "fast_fraction", "ke_cm_over_E")}}
+                for b in (partition(s, rec["impactor_mass"], v, R) for s in snaps)]
         rows.append(row)
-        print(json.dumps(row), flush=True)
+        print(json.dumps({k: x for k, x in row.items() if k != "history"}), flush=True)
     return rows
 
 
@@ -136,16 +167,91 @@ def report(rows) -> str:
          "Head-on basalt on basalt; target material at the end of the run: KE in its centre-of-mass frame and "
          "internal energy over the impact energy E = m_p v^2/2, momentum over m_p v, mass fraction faster "
          "than the surface escape speed (relative to the target's centre of mass); f = M_lr/M_t.", "",
-         "| R (km) | Q (erg/g) | N_t + N_p | EOS | damage rule at the cap | v (km/s) | f | KE_cm/E | U/E | P/(m_p v) "
-         "| fraction > 0.5 / 1 / 2 / 4 v_esc | hot (u > E_iv): fraction, fraction > v_esc, KE_cm/E | t_end (s) | end |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (r["target_radius"], r["n_target"], eos_of(r) != DEFAULT_EOS, rule_of(r),
-                                         r["velocity"])):
+         "| R (km) | Q (erg/g) | N_t + N_p | target | EOS | damage rule at the cap | v (km/s) | f | KE_cm/E | U/E "
+         "| P/(m_p v) | fraction > 0.5 / 1 / 2 / 4 v_esc | hot (u > E_iv): fraction, fraction > v_esc, KE_cm/E "
+         "| t_end (s) | end |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=_order):
         L.append(f"| {r['target_radius'] / 1e5:g} | {r['Q']:.3g} | {r['n_target_particles']} + {r['n_impactor_particles']} | "
-                 f"{eos_of(r)} | {rule_of(r)} | "
+                 f"{_target(r)} | {eos_of(r)} | {rule_of(r)} | "
                  f"{r['velocity'] / 1e5:g} | {r['f']:.3f} | {r['ke_cm_over_E']:.3f} | {r['u_over_E']:.3f} | "
                  f"{r['p_over_mpv']:.3f} | {_fast_column(r)} | {_hot_column(r)} | {r['end_time']:.2f} | {r['end_reason']} |")
+    L += history_table(rows)
     return "\n".join(L) + "\n"
+
+
+def _order(r):
+    # Q to 3 digits: the two speeds of a pair differ in the last digits (the particles' masses)
+    return (r["target_radius"], r["n_target"], shattered_of(r), eos_of(r) != DEFAULT_EOS, rule_of(r),
+            float(f"{r['Q']:.3g}"), r["velocity"])
+
+
+def _target(r) -> str:
+    return "pre-shattered" if shattered_of(r) else "intact"
+
+
+def _at(history, x):
+    """The history entry of the last snapshot at or before x crossing times (None before the first)."""
+    before = [b for b in history if b["t_over_crossing"] <= x]
+    return before[-1] if before else None
+
+
+def history_table(rows) -> list:
+    """Lines of the damage and escaping-mass history of the records made with --history, or none."""
+    hist = sorted((r for r in rows if r.get("history")), key=_order)
+    if not hist:
+        return []
+    cols = " | ".join(f"t = {x:g} t_c" for x in HISTORY_TIMES)
+    L = ["", "## When the velocity field is set and when the target is fractured", "",
+         "Runs made with `--history N` (a snapshot every N steps).  t_c = R/c_b, c_b = sqrt(A/rho0) "
+         "(Benz & Asphaug 1999 Sect. 3.1).  Each cell: the target's mass-weighted damage D / its mass fraction "
+         "faster than escape, at the last snapshot at or before that time; the end column gives the final "
+         "state.", "",
+         f"| R (km) | Q (erg/g) | target | EOS | v (km/s) | {cols} | end | f |",
+         "|---|---|---|---|---|" + "---|" * len(HISTORY_TIMES) + "---|---|"]
+    for r in hist:
+        cells = []
+        for x in HISTORY_TIMES:
+            b = _at(r["history"], x)
+            cells.append("-" if b is None else f"{b['damage_mean']:.3f} / {b['fast_fraction']:.3f}")
+        e = r["history"][-1]
+        L.append(f"| {r['target_radius'] / 1e5:g} | {r['Q']:.3g} | {_target(r)} | {eos_of(r)} | {r['velocity'] / 1e5:g} | "
+                 f"{' | '.join(cells)} | {e['damage_mean']:.3f} / {e['fast_fraction']:.3f} "
+                 f"({e['t_over_crossing']:.1f} t_c) | {r['f']:.3f} |")
+    return L
+
+
+def history_figure(rows, path=FIGURE):
+    """Damage and escaping mass against t/t_c, one column per (R, target, EOS, Q), both speeds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = {}
+    for r in sorted((r for r in rows if r.get("history")), key=_order):
+        groups.setdefault((r["target_radius"], _target(r), eos_of(r), float(f"{r['Q']:.3g}")), []).append(r)
+    if not groups:
+        return None
+    fig, axes = plt.subplots(2, len(groups), figsize=(2.7 * len(groups), 5.4), sharex=True, sharey="row", squeeze=False)
+    for c, ((R, target, eos, Q), rs) in enumerate(groups.items()):
+        for r in rs:
+            t = [b["t_over_crossing"] for b in r["history"]]
+            style = dict(color="C0" if r["velocity"] == SPEEDS[0] else "C3", label=f"{r['velocity'] / 1e5:g} km/s")
+            axes[0, c].plot(t, [b["damage_mean"] for b in r["history"]], **style)
+            axes[1, c].plot(t, [b["fast_fraction"] for b in r["history"]], **style)
+        axes[0, c].set_title(f"{R / 1e5:g} km, {target}\n{eos}, Q = {Q:.3g} erg/g", fontsize=9)
+        axes[1, c].set_xlabel("t / (R / c_b)")
+        axes[1, c].set_xlim(0, 3)
+    axes[0, 0].set_ylabel("mass-weighted damage D")
+    axes[1, 0].set_ylabel("mass fraction faster than escape")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("Head-on basalt impacts at one Q per column: when the target is fractured and when its speeds are set",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def main(argv=None):
@@ -155,6 +261,10 @@ def main(argv=None):
     ap.add_argument("--n-target", type=int, default=5000)
     ap.add_argument("--eos", default=DEFAULT_EOS, choices=list(TABLE_EOS),
                     help=f"equation of state of both bodies (solver option eos; default {DEFAULT_EOS})")
+    ap.add_argument("--shattered", action="store_true",
+                    help="a pre-shattered target (scene option shattered: D = 1 from the start)")
+    ap.add_argument("--history", type=int, default=0, metavar="N",
+                    help="a snapshot every N steps and the damage / escaping-mass history (default 0: none)")
     ap.add_argument("--report-only", action="store_true")
     add_cap_option(ap)
     args = ap.parse_args(argv)
@@ -165,13 +275,16 @@ def main(argv=None):
         ap.error(str(e))
     if not (R > 0 and Q > 0 and args.n_target >= 1):
         ap.error(f"need --radius > 0, --Q > 0 and --n-target >= 1 (got {R!r} cm, {Q!r} erg/g, {args.n_target})")
+    if args.history < 0:
+        ap.error(f"--history={args.history} is not allowed; it must be >= 0 (0: no history)")
     rows = json.loads(RECORDS.read_text()) if RECORDS.is_file() else []
     if not args.report_only:
-        new = run_pair(R, Q, args.n_target, args.eos, args.damage_cap)
+        new = run_pair(R, Q, args.n_target, args.eos, args.damage_cap, args.shattered, args.history)
         keep = [r for r in rows if not any(_key(r) == _key(n) for n in new)]
         rows = keep + new
         _atomic(RECORDS, json.dumps(rows, indent=1))
     _atomic(SUMMARY, report(rows))
+    history_figure(rows)
     print(report(rows))
 
 
