@@ -61,6 +61,8 @@ MATERIAL = "basalt"
 FAST_MULTIPLES = (0.5, 2.0, 4.0)
 #: times (in crossing times R/c_b) of the history table
 HISTORY_TIMES = (0.5, 1.0, 1.5, 2.0)
+#: mass-weighted damage that marks the onset of fracture in the history table
+ONSET_DAMAGE = 0.05
 
 
 def partition(snapshot, m_p: float, v_imp: float, radius: float) -> dict:
@@ -196,6 +198,11 @@ def _at(history, x):
     return before[-1] if before else None
 
 
+def onset(history):
+    """The first time (t_c) at which the target's mass-weighted damage exceeds ONSET_DAMAGE, or None."""
+    return next((b["t_over_crossing"] for b in history if b["damage_mean"] > ONSET_DAMAGE), None)
+
+
 def history_table(rows) -> list:
     """Lines of the damage and escaping-mass history of the records made with --history, or none."""
     hist = sorted((r for r in rows if r.get("history")), key=_order)
@@ -206,16 +213,18 @@ def history_table(rows) -> list:
          "Runs made with `--history N` (a snapshot every N steps).  t_c = R/c_b, c_b = sqrt(A/rho0) "
          "(Benz & Asphaug 1999 Sect. 3.1).  Each cell: the target's mass-weighted damage D / its mass fraction "
          "faster than escape, at the last snapshot at or before that time; the end column gives the final "
-         "state.", "",
-         f"| R (km) | Q (erg/g) | target | EOS | v (km/s) | {cols} | end | f |",
-         "|---|---|---|---|---|" + "---|" * len(HISTORY_TIMES) + "---|---|"]
+         f"state; 'fracture from' is the first snapshot with mass-weighted D > {ONSET_DAMAGE:g}.", "",
+         f"| R (km) | Q (erg/g) | m_p/M_t | target | EOS | v (km/s) | fracture from (t_c) | {cols} | end | f |",
+         "|---|---|---|---|---|---|---|" + "---|" * len(HISTORY_TIMES) + "---|---|"]
     for r in hist:
         cells = []
         for x in HISTORY_TIMES:
             b = _at(r["history"], x)
             cells.append("-" if b is None else f"{b['damage_mean']:.3f} / {b['fast_fraction']:.3f}")
         e = r["history"][-1]
-        L.append(f"| {r['target_radius'] / 1e5:g} | {r['Q']:.3g} | {_target(r)} | {eos_of(r)} | {r['velocity'] / 1e5:g} | "
+        t0 = onset(r["history"])
+        L.append(f"| {r['target_radius'] / 1e5:g} | {r['Q']:.3g} | {2 * r['Q'] / r['velocity'] ** 2:.2g} | {_target(r)} | "
+                 f"{eos_of(r)} | {r['velocity'] / 1e5:g} | {'-' if t0 is None or shattered_of(r) else format(t0, '.2f')} | "
                  f"{' | '.join(cells)} | {e['damage_mean']:.3f} / {e['fast_fraction']:.3f} "
                  f"({e['t_over_crossing']:.1f} t_c) | {r['f']:.3f} |")
     return L
