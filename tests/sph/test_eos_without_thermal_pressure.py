@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from _option_helpers import check_cli_flag, check_scene_key_fingerprint
 from qdstar.tables import material
 from sph.physics import eos
 
@@ -71,33 +72,8 @@ def test_impact_solver_option():
 
 
 def test_campaign_fingerprint_changes_only_for_the_ablation():
-    import tomllib
-    from pathlib import Path
-
-    from sph.runs.campaign import parse_campaign
-
-    root = Path(__file__).resolve().parents[2]
-    doc = tomllib.loads((root / "examples" / "resolution_study_5k_10k.toml").read_text())
-    assert "eos" not in doc.get("scene", {})
-    fp = parse_campaign(doc, source="a").fingerprint
-
-    def with_eos(kind):
-        return parse_campaign({**doc, "scene": {**doc.get("scene", {}), "eos": kind}}, source="b")
-
-    assert with_eos("tillotson").fingerprint == fp      # the default keeps the committed runs' fingerprint
-    mur = with_eos("murnaghan")
-    assert mur.fingerprint != fp and all(dict(g.options)["eos"] == "murnaghan" for g in mur.groups)
-    with pytest.raises(ValueError, match="eos='vdw' is not allowed"):
-        with_eos("vdw")
+    check_scene_key_fingerprint("eos", "tillotson", "murnaghan", "vdw")
 
 
 def test_cli_flag_reaches_the_spec_and_a_bad_value_is_one_line(tmp_path):
-    from sph.cli import _base_spec, build_parser
-    from tests.test_cli_inputs import command, one_error_line
-
-    scene = ["--velocity", "3km/s", "--radius", "3m", "--angle", "45", "--n-target", "1000", "--Q", "1e7erg/g"]
-    spec = _base_spec(build_parser().parse_args(["impact", *scene, "--eos", "murnaghan"]))
-    assert dict(spec.options) == {"eos": "murnaghan"}
-    r = command("sph", "impact", *scene, "--eos", "aneos", "-o", "x.nc", cwd=tmp_path)
-    assert one_error_line(r, "sph") == "sph: error: --eos='aneos' is not allowed; use one of tillotson, murnaghan"
-    assert list(tmp_path.iterdir()) == []
+    check_cli_flag(tmp_path, "eos", "murnaghan", "aneos", "tillotson, murnaghan")

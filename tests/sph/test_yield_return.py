@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from _option_helpers import check_cli_flag, check_scene_key_fingerprint
 from qdstar.tables import material
 from sph.physics.strength import YIELD_RETURNS, j2, von_mises_return
 
@@ -85,33 +86,8 @@ def test_solver_option_reaches_strength_and_is_checked():
 
 
 def test_campaign_fingerprint_changes_only_for_the_ablation():
-    import tomllib
-    from pathlib import Path
-
-    from sph.runs.campaign import parse_campaign
-
-    root = Path(__file__).resolve().parents[2]
-    doc = tomllib.loads((root / "examples" / "resolution_study_5k_10k.toml").read_text())
-    assert "yield_return" not in doc.get("scene", {})
-    fp = parse_campaign(doc, source="a").fingerprint
-
-    def with_return(kind):
-        return parse_campaign({**doc, "scene": {**doc.get("scene", {}), "yield_return": kind}}, source="b")
-
-    assert with_return("radial").fingerprint == fp      # the default keeps the committed runs' fingerprint
-    ba = with_return("ba94")
-    assert ba.fingerprint != fp and all(dict(g.options)["yield_return"] == "ba94" for g in ba.groups)
-    with pytest.raises(ValueError, match="yield_return='tresca' is not allowed"):
-        with_return("tresca")
+    check_scene_key_fingerprint("yield_return", "radial", "ba94", "tresca")
 
 
 def test_cli_flag_reaches_the_spec_and_a_bad_value_is_one_line(tmp_path):
-    from sph.cli import _base_spec, build_parser
-    from tests.test_cli_inputs import command, one_error_line
-
-    scene = ["--velocity", "3km/s", "--radius", "3m", "--angle", "45", "--n-target", "1000", "--Q", "1e7erg/g"]
-    spec = _base_spec(build_parser().parse_args(["impact", *scene, "--yield-return", "ba94"]))
-    assert dict(spec.options) == {"yield_return": "ba94"}
-    r = command("sph", "impact", *scene, "--yield-return", "tresca", "-o", "x.nc", cwd=tmp_path)
-    assert one_error_line(r, "sph") == "sph: error: --yield-return='tresca' is not allowed; use one of radial, ba94"
-    assert list(tmp_path.iterdir()) == []
+    check_cli_flag(tmp_path, "yield_return", "ba94", "tresca", "radial, ba94")
