@@ -33,8 +33,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-#: the return onto the yield surface: "radial" (S <- Y/sqrt(3 J2) S, onto the surface; the default)
-#: or "ba94" (S <- Y^2/(3 J2) S, Benz & Asphaug 1994's factor; an option, see the module docstring)
+#: how a stress past the yield surface is returned: "radial" (S <- Y/sqrt(3 J2) S, onto the surface;
+#: the default) or "ba94" (S <- Y^2/(3 J2) S, Benz & Asphaug 1994's factor, below it; see the module
+#: docstring)
 YIELD_RETURNS = ("radial", "ba94")
 
 __all__ = ["YIELD_RETURNS", "deviatoric_stress_rate", "von_mises_return", "yield_stress", "j2", "remove_below_density"]
