@@ -108,7 +108,9 @@ def shattered_of(record: dict) -> bool:
 
 
 def _key(r):
-    return (r["velocity"], r["target_radius"], r["n_target"], eos_of(r), rule_of(r), shattered_of(r))
+    # Q to 3 digits: a pair at another Q is another record, not a replacement
+    return (r["velocity"], r["target_radius"], f"{r['Q']:.3g}", r["n_target"], eos_of(r), rule_of(r),
+            shattered_of(r))
 
 
 def crossing_time(radius: float) -> float:
