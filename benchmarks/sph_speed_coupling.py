@@ -107,10 +107,14 @@ def shattered_of(record: dict) -> bool:
     return bool(record.get("shattered", False))
 
 
+def _q3(r) -> float:
+    """A record's Q to 3 digits: the two speeds of a pair differ in the last digits (the particles'
+    masses), and a pair at another Q is another record."""
+    return float(f"{r['Q']:.3g}")
+
+
 def _key(r):
-    # Q to 3 digits: a pair at another Q is another record, not a replacement
-    return (r["velocity"], r["target_radius"], f"{r['Q']:.3g}", r["n_target"], eos_of(r), rule_of(r),
-            shattered_of(r))
+    return (r["velocity"], r["target_radius"], _q3(r), r["n_target"], eos_of(r), rule_of(r), shattered_of(r))
 
 
 def crossing_time(radius: float) -> float:
@@ -185,9 +189,8 @@ def report(rows) -> str:
 
 
 def _order(r):
-    # Q to 3 digits: the two speeds of a pair differ in the last digits (the particles' masses)
-    return (r["target_radius"], r["n_target"], shattered_of(r), eos_of(r) != DEFAULT_EOS, rule_of(r),
-            float(f"{r['Q']:.3g}"), r["velocity"])
+    return (r["target_radius"], r["n_target"], shattered_of(r), eos_of(r) != DEFAULT_EOS, rule_of(r), _q3(r),
+            r["velocity"])
 
 
 def _target(r) -> str:
@@ -241,7 +244,7 @@ def history_figure(rows, path=FIGURE):
 
     groups = {}
     for r in sorted((r for r in rows if r.get("history")), key=_order):
-        groups.setdefault((r["target_radius"], _target(r), eos_of(r), float(f"{r['Q']:.3g}")), []).append(r)
+        groups.setdefault((r["target_radius"], _target(r), eos_of(r), _q3(r)), []).append(r)
     if not groups:
         return None
     fig, axes = plt.subplots(2, len(groups), figsize=(2.7 * len(groups), 5.4), sharex=True, sharey="row", squeeze=False)
