@@ -219,8 +219,8 @@ def history_table(rows) -> list:
          "(Benz & Asphaug 1999 Sect. 3.1).  Each cell: the target's mass-weighted damage D / its mass fraction "
          "faster than escape, at the last snapshot at or before that time; the end column gives the final "
          f"state; 'fracture from' is the first snapshot with mass-weighted D > {ONSET_DAMAGE:g}.", "",
-         f"| R (km) | Q (erg/g) | m_p/M_t | target | EOS | v (km/s) | fracture from (t_c) | {cols} | end | f |",
-         "|---|---|---|---|---|---|---|" + "---|" * len(HISTORY_TIMES) + "---|---|"]
+         f"| R (km) | Q (erg/g) | N_t + N_p | m_p/M_t | target | EOS | v (km/s) | fracture from (t_c) | {cols} | end | f |",
+         "|---|---|---|---|---|---|---|---|" + "---|" * len(HISTORY_TIMES) + "---|---|"]
     for r in hist:
         cells = []
         for x in HISTORY_TIMES:
@@ -228,7 +228,8 @@ def history_table(rows) -> list:
             cells.append("-" if b is None else f"{b['damage_mean']:.3f} / {b['fast_fraction']:.3f}")
         e = r["history"][-1]
         t0 = onset(r["history"])
-        L.append(f"| {r['target_radius'] / 1e5:g} | {r['Q']:.3g} | {2 * r['Q'] / r['velocity'] ** 2:.2g} | {_target(r)} | "
+        L.append(f"| {r['target_radius'] / 1e5:g} | {r['Q']:.3g} | {r['n_target_particles']} + {r['n_impactor_particles']} | "
+                 f"{2 * r['Q'] / r['velocity'] ** 2:.2g} | {_target(r)} | "
                  f"{eos_of(r)} | {r['velocity'] / 1e5:g} | {'-' if t0 is None or shattered_of(r) else format(t0, '.2f')} | "
                  f"{' | '.join(cells)} | {e['damage_mean']:.3f} / {e['fast_fraction']:.3f} "
                  f"({e['t_over_crossing']:.1f} t_c) | {r['f']:.3f} |")
@@ -236,7 +237,7 @@ def history_table(rows) -> list:
 
 
 def history_figure(rows, path=FIGURE):
-    """Damage and escaping mass against t/t_c, one column per (R, target, EOS, Q), both speeds."""
+    """Damage and escaping mass against t/t_c, one column per (R, N_t, target, EOS, Q), both speeds."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -244,17 +245,17 @@ def history_figure(rows, path=FIGURE):
 
     groups = {}
     for r in sorted((r for r in rows if r.get("history")), key=_order):
-        groups.setdefault((r["target_radius"], _target(r), eos_of(r), _q3(r)), []).append(r)
+        groups.setdefault((r["target_radius"], r["n_target"], _target(r), eos_of(r), _q3(r)), []).append(r)
     if not groups:
         return None
     fig, axes = plt.subplots(2, len(groups), figsize=(2.7 * len(groups), 5.4), sharex=True, sharey="row", squeeze=False)
-    for c, ((R, target, eos, Q), rs) in enumerate(groups.items()):
+    for c, ((R, n_target, target, eos, Q), rs) in enumerate(groups.items()):
         for r in rs:
             t = [b["t_over_crossing"] for b in r["history"]]
             style = dict(color="C0" if r["velocity"] == SPEEDS[0] else "C3", label=f"{r['velocity'] / 1e5:g} km/s")
             axes[0, c].plot(t, [b["damage_mean"] for b in r["history"]], **style)
             axes[1, c].plot(t, [b["fast_fraction"] for b in r["history"]], **style)
-        axes[0, c].set_title(f"{R / 1e5:g} km, {target}\n{eos}, Q = {Q:.3g} erg/g", fontsize=9)
+        axes[0, c].set_title(f"{R / 1e5:g} km, {target}, N_t = {n_target}\n{eos}, Q = {Q:.3g} erg/g", fontsize=8)
         axes[1, c].set_xlabel("t / (R / c_b)")
         axes[1, c].set_xlim(0, 3)
     axes[0, 0].set_ylabel("mass-weighted damage D")
