@@ -23,6 +23,7 @@ CAMPAIGNS = {  # data folder -> the campaign file that wrote it
     "resolution_study": "resolution_study_5k_10k.toml",
     "seed_rule_300m": "reproduction_seed_rule_300m.toml",
     "paper_resolution": "paper_resolution_basalt.toml",
+    "paper_resolution_aim_surface": "paper_resolution_basalt_aim_surface.toml",
     "cap_rule": "reproduction_cap_rule.toml",
 }
 
