@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -121,8 +120,7 @@ def crossing_time(radius: float) -> float:
     """R / c_b (s), c_b = sqrt(A/rho0) of the material (Benz & Asphaug 1999 Sect. 3.1)."""
     from qdstar.tables import material as _material
 
-    mat = _material(MATERIAL)
-    return radius / math.sqrt(mat.A / mat.rho0)
+    return radius / _material(MATERIAL).bulk_sound_speed
 
 
 def run_pair(R, Q, n_target, eos, damage_cap, shattered=False, history=0):
@@ -145,12 +143,13 @@ def run_pair(R, Q, n_target, eos, damage_cap, shattered=False, history=0):
                "f": rec["largest_remnant_mass"] / rec["target_mass"], "end_time": rec["end_time"],
                "end_reason": rec["end_reason"], "wall_time": rec["wall_time"], "eos": eos, "damage_cap": damage_cap,
                "shattered": bool(shattered), "solver_commit": solver_commit()}
-        row.update(partition(snaps[-1], rec["impactor_mass"], v, R))
+        # the final snapshot's budget, and with --history every snapshot's (each read once)
+        parts = [partition(s, rec["impactor_mass"], v, R) for s in (snaps if history else snaps[-1:])]
+        row.update(parts[-1])
         if history:
             tc = crossing_time(R)
             row["history"] = [{"t_over_crossing": b["t"] / tc, **{k: b[k] for k in (
-                "damage_mean", "damage_099_fraction", "fast_fraction", "ke_cm_over_E")}}
-                for b in (partition(s, rec["impactor_mass"], v, R) for s in snaps)]
+                "damage_mean", "damage_099_fraction", "fast_fraction", "ke_cm_over_E")}} for b in parts]
         rows.append(row)
         print(json.dumps({k: x for k, x in row.items() if k != "history"}), flush=True)
     return rows

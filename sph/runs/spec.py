@@ -41,6 +41,7 @@ would compute for hours and return a record without meaning.
 """
 from __future__ import annotations
 
+import importlib
 import math
 import re
 from dataclasses import asdict, dataclass, field, replace
@@ -251,38 +252,29 @@ class ImpactSpec:
         return d
 
 
+#: the options with a fixed set of values: key -> (module, name of the tuple of allowed values);
+#: the modules are imported only when the key is given (they compile numba kernels)
+_CHOICES = {"damage_cap": ("sph.physics.fracture.damage", "CAP_RULES"),
+            "remnant_seed": ("sph.analysis.aggregates", "SEED_RULES"),
+            "eos": ("sph.physics.eos", "TABLE_EOS"),
+            "yield_return": ("sph.physics.strength", "YIELD_RETURNS")}
+
+
 def check_options(options) -> None:
     """The options checked before any work (the others are checked when the run is built):
-    ``growth_law`` and ``damage_cap`` (``sph.physics.fracture.damage.FractureParams``), ``eos``
-    (``sph.physics.eos.TABLE_EOS``), ``yield_return`` (``sph.physics.strength.YIELD_RETURNS``), ``remnant_seed``
-    (``sph.analysis.aggregates.SEED_RULES``) and ``shattered`` (true or false,
-    ``sph.setup.impact.build_impact``)."""
+    ``growth_law`` (``sph.physics.fracture.damage.FractureParams``), the keys of :data:`_CHOICES`
+    (``damage_cap``, ``remnant_seed``, ``eos``, ``yield_return``: one of the values their module
+    lists) and ``shattered`` (true or false, ``sph.setup.impact.build_impact``)."""
     opts = dict(options or ())
     if "growth_law" in opts:
         from sph.physics.fracture.damage import FractureParams
 
         FractureParams(growth_law=opts["growth_law"])
-    if "damage_cap" in opts:
-        from sph.physics.fracture.damage import CAP_RULES
-
-        if opts["damage_cap"] not in CAP_RULES:
-            raise ValueError(f"damage_cap={opts['damage_cap']!r} is not allowed; use one of {', '.join(CAP_RULES)}")
-    if "remnant_seed" in opts:
-        from sph.analysis.aggregates import SEED_RULES
-
-        if opts["remnant_seed"] not in SEED_RULES:
-            raise ValueError(f"remnant_seed={opts['remnant_seed']!r} is not allowed; use one of {', '.join(SEED_RULES)}")
-    if "eos" in opts:
-        from sph.physics.eos import TABLE_EOS
-
-        if opts["eos"] not in TABLE_EOS:
-            raise ValueError(f"eos={opts['eos']!r} is not allowed; use one of {', '.join(TABLE_EOS)}")
-    if "yield_return" in opts:
-        from sph.physics.strength import YIELD_RETURNS
-
-        if opts["yield_return"] not in YIELD_RETURNS:
-            raise ValueError(f"yield_return={opts['yield_return']!r} is not allowed; use one of "
-                             f"{', '.join(YIELD_RETURNS)}")
+    for key, (module, name) in _CHOICES.items():
+        if key in opts:
+            allowed = getattr(importlib.import_module(module), name)
+            if opts[key] not in allowed:
+                raise ValueError(f"{key}={opts[key]!r} is not allowed; use one of {', '.join(allowed)}")
     if "shattered" in opts and not isinstance(opts["shattered"], bool):
         raise ValueError(f"shattered={opts['shattered']!r} is not allowed; use true or false")
 

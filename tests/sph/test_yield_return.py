@@ -26,7 +26,9 @@ def _deviator(vm, seed=0):
     return S * vm / np.sqrt(3 * j2(S[None])[0])
 
 
-def _returned(vm_trial, Y0, squared, u=0.0, Em=3.4e10):
+def _returned(vm_trial, Y0, squared, u=0.0, Em=None):
+    """(returned S, trial S, yielded flag) of one basalt particle (E_melt of the table unless given)."""
+    Em = material("basalt").melt_energy if Em is None else Em
     S = _deviator(vm_trial)[None].copy()
     S_in = S.copy()
     flag = np.zeros(1, np.int8)
