@@ -41,6 +41,7 @@ from qdstar.shoemaker import shoemaker_mean, shoemaker_weights
 from qdstar.synthetic import PAPER_ANGLES, PAPER_RADII
 from qdstar.tables import read_table
 from qdstar.units import parse_quantity
+from sph.setup.impact import AIMS
 
 from .manifest import Manifest, rel
 
@@ -70,11 +71,12 @@ class Design:
     n_targets: tuple = ()         # all N_t of the TOML (a resolution study lists several); () = (n_target,)
     f_window: tuple = (0.3, 0.7)  # [driver] f_window: accepted M_lr/M_pb
     seed: int = 1                 # [campaign] seeds[0]: the lattice and flaw seed of its runs
+    aim: str = "contact"          # [scene] aim: the impact-parameter convention (sph.setup.impact.AIMS)
 
     @property
     def label(self) -> str:
-        """"basalt 3 km/s" (material and speed)."""
-        return f"{self.material} {self.velocity / 1e5:g} km/s"
+        """"basalt 3 km/s" (material and speed), with ", surface aim" where the aim is not the default."""
+        return f"{self.material} {self.velocity / 1e5:g} km/s" + ("" if self.aim == "contact" else f", {self.aim} aim")
 
 
 def _same(a: float, b: float) -> bool:
@@ -114,9 +116,12 @@ def design_from_toml(path, speed: float | None = None) -> Design:
     drv = cfg.get("driver", {})
     fw = tuple(float(x) for x in drv.get("f_window", (0.3, 0.7)))
     seeds = c.get("seeds", [1])
+    aim = str(cfg.get("scene", {}).get("aim", "contact"))
+    if aim not in AIMS:
+        raise ValueError(f"[scene] aim={aim!r} of config={str(path)!r} is not allowed; use one of {', '.join(AIMS)}")
     return Design(material=mat, velocity=vel, radii=radii, angles=angles, n_target=nts[0],
                   max_runs=int(drv.get("max_runs", 8)), name=str(c.get("name", path.stem)),
-                  n_targets=nts, f_window=fw, seed=int(seeds[0] if isinstance(seeds, list) else seeds))
+                  n_targets=nts, f_window=fw, seed=int(seeds[0] if isinstance(seeds, list) else seeds), aim=aim)
 
 
 def load_results(results: Path | None, runs_dir: Path | None) -> tuple[xr.Dataset | None, list[str]]:
@@ -870,12 +875,13 @@ def compare_rules(rep: Report, rules, *, f_sigma: float = 0.05) -> list[RuleFit]
 # ------------------------------------------------------------------------------------------
 # the paper's resolution beside the reproduction's (section 8)
 # ------------------------------------------------------------------------------------------
-def reference_group(page, material: str, velocity: float, radius: float, angle: float):
-    """(CampaignSection, GroupRow) of the done group (material, speed, R, angle) of the page's campaigns
-    at the reproduction's resolution (the main one first, then the single-angle ones), or (None, None)."""
-    for sec in [page.main] + list(page.extras):
+def reference_group(page, material: str, velocity: float, radius: float, angle: float, aim: str = "contact"):
+    """(CampaignSection, GroupRow) of the done group (material, speed, R, angle, aim) of the page's
+    campaigns at the reproduction's resolution (the main one first, then the single-angle ones, then
+    the aim test), or (None, None)."""
+    for sec in [page.main] + list(page.extras) + ([page.aim_test] if page.aim_test is not None else []):
         d = sec.design
-        if d.material != material or not _same(d.velocity, velocity):
+        if d.material != material or not _same(d.velocity, velocity) or d.aim != aim:
             continue
         for g in sec.report.groups:
             if g.status == "done" and _same(g.radius, radius) and _same(g.angle, angle):
@@ -889,29 +895,31 @@ def paper_resolution_rows(page, sec) -> list[dict]:
     d = sec.design
     out = []
     for g in sec.report.groups:
-        ref_sec, ref = reference_group(page, d.material, d.velocity, g.radius, g.angle)
+        ref_sec, ref = reference_group(page, d.material, d.velocity, g.radius, g.angle, d.aim)
         out.append({"group": g, "ref": ref, "ref_name": ref_sec.design.name if ref_sec else None,
                     "ref_n_target": ref_sec.design.n_target if ref_sec else None})
     return out
 
 
 def speed_ratio_rows(page) -> list[dict]:
-    """Q_D*(v2)/Q_D*(v1) per (material, R, angle) of the paper-resolution sections with two speeds:
-    ours at the paper's resolution (done groups; else None), at the reproduction's where both speeds
-    are on the page, and Table III's Qbar_D*(v2)/Qbar_D*(v1) (a ratio of Shoemaker means)."""
+    """Q_D*(v2)/Q_D*(v1) per (material, aim, R, angle) of the paper-resolution sections with two
+    speeds: ours at the paper's resolution (done groups; else None), at the reproduction's where both
+    speeds are on the page, and Table III's Qbar_D*(v2)/Qbar_D*(v1) (a ratio of Shoemaker means).
+    Rows in (material, aim, angle, R) order, the contact aim first."""
     by = {}
     for sec in page.paper_resolution:
         d = sec.design
         for g in sec.report.groups:
-            by.setdefault((d.material, g.radius, g.angle), {})[d.velocity] = g
+            by.setdefault((d.material, d.aim, g.radius, g.angle), {})[d.velocity] = g
     out = []
-    for (mat, R, angle), gs in sorted(by.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[0][1])):
+    for (mat, aim, R, angle), gs in sorted(by.items(), key=lambda kv: (kv[0][0], AIMS.index(kv[0][1]),
+                                                                       kv[0][3], kv[0][2])):
         if len(gs) < 2:
             continue
         v1, v2 = sorted(gs)[:2]
         g1, g2 = gs[v1], gs[v2]
-        r1, r2 = (reference_group(page, mat, v, R, angle)[1] for v in (v1, v2))
-        out.append({"material": mat, "radius": R, "angle": angle, "v1": v1, "v2": v2, "g1": g1, "g2": g2,
+        r1, r2 = (reference_group(page, mat, v, R, angle, aim)[1] for v in (v1, v2))
+        out.append({"material": mat, "aim": aim, "radius": R, "angle": angle, "v1": v1, "v2": v2, "g1": g1, "g2": g2,
                     "ratio": g2.q_dstar / g1.q_dstar if g1.status == g2.status == "done" else None,
                     "ref_ratio": r2.q_dstar / r1.q_dstar if r1 is not None and r2 is not None else None,
                     "paper_ratio": g2.paper_qbar / g1.paper_qbar})
@@ -944,10 +952,10 @@ def gravity_slope_rows(page) -> list[dict]:
                 continue
             r = np.array([g.radius for g in gs])
             k, k_sig = _group_slope(r, gs)
-            refs = [reference_group(page, d.material, d.velocity, g.radius, angle)[1] for g in gs]
+            refs = [reference_group(page, d.material, d.velocity, g.radius, angle, d.aim)[1] for g in gs]
             ref = _group_slope(r, refs) if all(g is not None for g in refs) else None
             paper = fit_power_law(r, published_law(d.material, d.velocity).qdstar(r))[0]
-            out.append({"material": d.material, "velocity": d.velocity, "angle": angle, "radii": r,
+            out.append({"material": d.material, "aim": d.aim, "velocity": d.velocity, "angle": angle, "radii": r,
                         "k": k, "k_sigma": k_sig, "ref": ref, "paper_k": paper})
     return out
 

@@ -223,7 +223,7 @@ def speed_ratio_rows(rows) -> list[str]:
     def state(g):
         return "" if g.status == "done" else f" ({g.status}, {g.n_runs} run{'' if g.n_runs == 1 else 's'})"
 
-    return [f"| {r['material']} | {rlabel(r['radius'])} | {r['angle']:g} | {fmt(r['g1'].q_dstar)}{state(r['g1'])} | "
+    return [f"| {r['material']} | {r['aim']} | {rlabel(r['radius'])} | {r['angle']:g} | {fmt(r['g1'].q_dstar)}{state(r['g1'])} | "
             f"{fmt(r['g2'].q_dstar)}{state(r['g2'])} | {fmt(r['ratio'], '.2f')} | {fmt(r['ref_ratio'], '.2f')} | "
             f"{r['paper_ratio']:.2f} |" for r in rows]
 
@@ -233,7 +233,7 @@ def gravity_slope_rows(rows) -> list[str]:
     out = []
     for r in rows:
         ref = pm(r["ref"][0], r["ref"][1], ".3f") if r["ref"] else "-"
-        out.append(f"| {r['material']} | {r['velocity'] / 1e5:g} | {r['angle']:g} | "
+        out.append(f"| {r['material']} | {r['aim']} | {r['velocity'] / 1e5:g} | {r['angle']:g} | "
                    f"{rlabel(r['radii'][0])} - {rlabel(r['radii'][-1])} ({r['radii'].size}) | "
                    f"{pm(r['k'], r['k_sigma'], '.3f')} | {ref} | {r['paper_k']:.3f} |")
     return out

@@ -552,26 +552,38 @@ def test_aim_figure_is_drawn(tmp_path):
     assert "![aim test](aim.png)" in text
 
 
-def _paper_resolution_manifest(tmp_path, speeds=("3km/s", "5km/s"), radii=(1.0e5, R10)):
+def _paper_resolution_campaign(tmp_path, name, laws, speeds, radii, angles, aim=None) -> list[dict]:
+    """The manifest entries (one per speed) of a synthetic paper-resolution campaign ``name`` made from
+    ``laws`` (one per speed), with [scene] aim = ``aim`` where given."""
+    from qdstar.results import write_results
+
+    write_results(synthetic_dataset(laws, radii=radii, **KW), tmp_path / name / "results.nc")
+    cfg = tmp_path / f"{name}.toml"
+    cfg.write_text(f'[campaign]\nname = "{name}"\nmode = "qdstar"\nmaterials = ["basalt"]\nimpactor_material = "basalt"\n'
+                   'speeds = ["3km/s", "5km/s"]\nradii = [' + ", ".join(f'"{r / 1e5:g}km"' for r in radii) + ']\n'
+                   f'angles = [{", ".join(f"{a:g}" for a in angles)}]\nn_target = 42000\n'
+                   'seeds = [1]\n\n[driver]\nmax_runs = 8\nf_window = [0.3, 0.7]\n'
+                   + (f'\n[scene]\naim = "{aim}"\n' if aim else ""))
+    return [{"name": f"{name}{k}", "kind": "paper_resolution", "config": str(cfg), "speed": v,
+             "results": str(tmp_path / name / "results.nc"), "runs": "none", "about": "synthetic", "feeds": []}
+            for k, v in enumerate(speeds)]
+
+
+def _paper_resolution_manifest(tmp_path, speeds=("3km/s", "5km/s"), radii=(1.0e5, R10), surface_laws=None):
     """Main campaign (Table III, 3 km/s, all angles, 5000) and a two-speed campaign at 42,000
-    particles over 1 and 10 km at 0 and 45 deg, each speed made from its own Table III law."""
+    particles over 1 and 10 km at 0 and 45 deg, each speed made from its own Table III law; with
+    ``surface_laws`` (one per speed) also a surface-aim campaign of those laws at 45 deg."""
     from qdstar.results import write_results
     from _reproduction_synthetic import write_design
 
     write_results(_campaign(), tmp_path / "main.nc")
-    pr = synthetic_dataset([PUB, PUB5], radii=radii, **KW)   # all angles: the same angle shape as main
-    write_results(pr, tmp_path / "pr" / "results.nc")
-    cfg = tmp_path / "pr.toml"
-    cfg.write_text('[campaign]\nname = "pr"\nmode = "qdstar"\nmaterials = ["basalt"]\nimpactor_material = "basalt"\n'
-                   'speeds = ["3km/s", "5km/s"]\nradii = [' + ", ".join(f'"{r / 1e5:g}km"' for r in radii) + ']\n'
-                   'angles = [0, 45]\nn_target = 42000\n'
-                   'seeds = [1]\n\n[driver]\nmax_runs = 8\nf_window = [0.3, 0.7]\n')
     main_cfg = write_design(tmp_path / "main.toml", DESIGN)
     entries = [{"name": "main", "kind": "main", "config": str(main_cfg), "results": str(tmp_path / "main.nc"),
                 "runs": "none", "about": "synthetic", "feeds": []}]
-    entries += [{"name": f"pr{k}", "kind": "paper_resolution", "config": str(cfg), "speed": v,
-                 "results": str(tmp_path / "pr" / "results.nc"), "runs": "none", "about": "synthetic", "feeds": []}
-                for k, v in enumerate(speeds)]
+    # all angles in the results: the same angle shape as main
+    entries += _paper_resolution_campaign(tmp_path, "pr", [PUB, PUB5], speeds, radii, (0, 45))
+    if surface_laws is not None:
+        entries += _paper_resolution_campaign(tmp_path, "prs", surface_laws, speeds, radii, (45,), aim="surface")
     from benchmarks.reproduction.manifest import parse_manifest
     return parse_manifest({"study": entries})
 
@@ -597,7 +609,7 @@ def test_paper_resolution_section_sets_each_speed_beside_the_reproduction(tmp_pa
     assert "## 8. At the paper's resolution: basalt at 0, 45 deg, 3 and 5 km/s" in text
     assert "### 8.2 basalt 5 km/s at 0, 45 deg, 42000 target particles (campaign `pr`)" in text
     assert "section 8.1: basalt 3 km/s at the paper's resolution (42000 target particles)" in text
-    assert f"| basalt | 10 km | 0 | {ratios[1]['g1'].q_dstar:.3g} | {ratios[1]['g2'].q_dstar:.3g} | " \
+    assert f"| basalt | contact | 10 km | 0 | {ratios[1]['g1'].q_dstar:.3g} | {ratios[1]['g2'].q_dstar:.3g} | " \
            f"{ratios[1]['ratio']:.2f} | - | {ratios[1]['paper_ratio']:.2f} |" in text
 
 
@@ -621,10 +633,47 @@ def test_gravity_slopes_recover_each_speeds_law_and_need_three_radii(tmp_path):
         if r["ref"] is not None:
             assert r["ref"][0] == pytest.approx(truth, abs=max(0.05, 3 * r["ref"][1]))
     text = pg.write(page, tmp_path / "out", "cmd", figures=False).read_text()
-    assert f"| basalt | 3 | 0 | 1 km - 100 km (3) | {rows[0]['k']:.3f} +- " in text
+    assert f"| basalt | contact | 3 | 0 | 1 km - 100 km (3) | {rows[0]['k']:.3f} +- " in text
     two = an.analyse_page(_paper_resolution_manifest(tmp_path / "two"))
     assert an.gravity_slope_rows(two) == []
     assert "needs three done groups from 1 km up" in pg.write(two, tmp_path / "out2", "cmd", figures=False).read_text()
+
+
+def test_the_two_aims_are_kept_apart(tmp_path):
+    """A surface-aim campaign at 42,000 particles beside the contact-aim one, made from other laws
+    (Q_D* x 2 at 3 km/s, x 3 at 5 km/s): its speed ratios are rows of their own (1.5x the contact
+    rows'), the contact rows are those of the page without it, and its groups take no reference from
+    the contact-aim campaign at 5000 particles."""
+    alone = an.speed_ratio_rows(an.analyse_page(_paper_resolution_manifest(tmp_path / "alone")))
+    laws = [dataclasses.replace(PUB, Q0=2 * PUB.Q0, B=2 * PUB.B), dataclasses.replace(PUB5, Q0=3 * PUB5.Q0, B=3 * PUB5.B)]
+    page = an.analyse_page(_paper_resolution_manifest(tmp_path, surface_laws=laws))
+    secs = page.paper_resolution
+    assert [s.design.aim for s in secs] == ["contact", "contact", "surface", "surface"]
+    assert secs[2].design.label == "basalt 3 km/s, surface aim"
+    ratios = an.speed_ratio_rows(page)
+    contact = [r for r in ratios if r["aim"] == "contact"]
+    surface = [r for r in ratios if r["aim"] == "surface"]
+    assert [(r["radius"], r["angle"], r["ratio"]) for r in contact] == [(r["radius"], r["angle"], r["ratio"]) for r in alone]
+    assert [(r["radius"], r["angle"]) for r in surface] == [(1.0e5, 45.0), (R10, 45.0)]
+    assert ratios == contact + surface                                    # the contact aim first
+    for r in surface:
+        c = next(x for x in contact if x["radius"] == r["radius"] and x["angle"] == r["angle"])
+        assert r["ratio"] / c["ratio"] == pytest.approx(1.5, rel=0.15)
+    assert all(r["ref"] is None for r in an.paper_resolution_rows(page, secs[2]))
+    assert all(r["ref"] is not None for r in an.paper_resolution_rows(page, secs[0]))
+    assert [r["aim"] for r in an.gravity_slope_rows(page)] == []          # two radii: no slopes
+    text = pg.write(page, tmp_path / "out", "cmd", figures=False).read_text()
+    assert "## 8. At the paper's resolution: basalt at 0, 45 deg (45 deg with both aims), 3 and 5 km/s" in text
+    assert "### 8.3 basalt 3 km/s, surface aim at 45 deg, 42000 target particles (campaign `prs`)" in text
+    assert f"| basalt | surface | 10 km | 45 | {surface[1]['g1'].q_dstar:.3g} | " in text
+
+
+def test_an_aim_the_solver_does_not_know_is_refused(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[campaign]\nmaterials = ["basalt"]\nspeeds = ["3km/s"]\nradii = ["1km"]\nangles = [45]\n'
+                   '\n[scene]\naim = "centre"\n')
+    with pytest.raises(ValueError, match=r"\[scene\] aim='centre' of config=.* is not allowed; use one of contact, surface"):
+        an.design_from_toml(cfg)
 
 
 def test_a_speed_the_campaign_does_not_have_is_refused(tmp_path):
