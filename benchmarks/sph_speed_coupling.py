@@ -2,7 +2,7 @@
 
 Run:  nice -n 10 python -m benchmarks.sph_speed_coupling [--radius 10km] [--Q 1.18e8erg/g] [--n-target 5000]
                                                         [--eos tillotson|murnaghan] [--damage-cap clamp|rate]
-                                                        [--shattered] [--history 25]
+                                                        [--shattered] [--history 25] [--reaccumulate 10day]
 
 Benz & Asphaug (1999, Sect. 4.1) explain why faster impacts of the same energy are less disruptive
 in the gravity regime by "the greater efficiency of momentum coupling for slower impacts".  For
@@ -26,6 +26,12 @@ snapshot every N steps and records, at each, the time in units of the crossing t
 (c_b = sqrt(A/rho0), the paper's wave speed, Sect. 3.1), the target's mass-weighted damage, its
 fraction with D >= 0.99, its mass fraction faster than escape and its KE_cm/E: when the target's
 velocity field is set against when it is fractured (table and ``sph_speed_coupling_history.png``).
+``--reaccumulate TIME`` hands each final state to the N-body phase (``sph.analysis.reaccumulation``,
+``docs/reaccumulation.md``: REBOUND, merge or bounce) and follows it for TIME (10 days is where that
+document finds the largest body within 0.03 M_t of its final value near Q_D*); it records the
+largest body and its bound mass beside the energy criterion's f.  The pair's SPH runs are reused
+when their records and final snapshots are there; the N-body state is kept beside the snapshots, so
+a longer TIME continues it.
 Summary in ``benchmarks/results/sph_speed_coupling.md`` (and ``.json``); records written before the
 options existed are Tillotson runs of intact targets with the earlier damage rule at the cap.
 """
@@ -123,19 +129,43 @@ def crossing_time(radius: float) -> float:
     return radius / _material(MATERIAL).bulk_sound_speed
 
 
-def run_pair(R, Q, n_target, eos, damage_cap, shattered=False, history=0):
+def _spec_and_dir(R, Q, n_target, eos, damage_cap, shattered, v):
+    """The ImpactSpec of one run of a pair and the directory of its snapshots."""
     from sph.runs.end_rule import EndRule
-    from sph.runs.run import run_impact
     from sph.runs.spec import ImpactSpec
 
-    rows = []
     options = (("damage_cap", damage_cap), ("eos", eos)) + ((("shattered", True),) if shattered else ())
+    spec = ImpactSpec.from_Q(Q, material=MATERIAL, impactor_material=MATERIAL, velocity=v, target_radius=R,
+                             angle=0.0, n_target=n_target, seed=1, end_rule=EndRule(), options=options)
+    return spec, OUTDIR / f"{spec.run_id}_{eos}_{damage_cap}{'_shattered' if shattered else ''}"
+
+
+def reaccumulated(snapdir: Path, t_end: float) -> dict:
+    """The N-body phase after the final snapshot of ``snapdir``, followed for ``t_end`` s: the
+    largest body and its bound mass over the target's mass, and the energy criterion's f as the
+    hand-off computes it.  Its state is kept in ``snapdir`` (a longer ``t_end`` continues it)."""
+    from sph.analysis.reaccumulation import reaccumulate
+
+    final = sorted(snapdir.glob("snap_*.nc"))[-1]
+    ds = reaccumulate(final, t_end=t_end, checkpoint=snapdir / "reaccumulation.checkpoint.nc")
+    M = float(ds["target_mass"])
+    methods = [str(x) for x in ds["method"].values]
+    crit, nb = (ds.isel(method=methods.index(k)) for k in ("energy_criterion", "reaccumulation"))
+    return {"reaccumulation_time": float(t_end), "f_handoff": float(crit["largest_remnant_fraction"]),
+            "f_reaccumulated": float(nb["largest_remnant_fraction"]),
+            "bound_reaccumulated": float(nb["largest_remnant_bound_mass"]) / M,
+            "n_bodies_reaccumulated": int(ds.sizes["body"])}
+
+
+def run_pair(R, Q, n_target, eos, damage_cap, shattered=False, history=0):
+    from sph.runs.run import run_impact
+
+    rows = []
     for v in SPEEDS:
-        spec = ImpactSpec.from_Q(Q, material=MATERIAL, impactor_material=MATERIAL, velocity=v, target_radius=R,
-                                 angle=0.0, n_target=n_target, seed=1, end_rule=EndRule(), options=options)
-        d = OUTDIR / f"{spec.run_id}_{eos}_{damage_cap}{'_shattered' if shattered else ''}"
+        spec, d = _spec_and_dir(R, Q, n_target, eos, damage_cap, shattered, v)
         for old in d.glob("snap_*.nc"):      # a rerun with another --history leaves no stale snapshots
             old.unlink()
+        (d / "reaccumulation.checkpoint.nc").unlink(missing_ok=True)   # nor an N-body state of the old end
         rec = run_impact(spec, snapshots=str(d), snapshot_every=history)
         snaps = sorted(d.glob("snap_*.nc"))
         row = {"velocity": v, "target_radius": R, "Q": rec["Q"], "n_target": n_target,
@@ -184,7 +214,29 @@ def report(rows) -> str:
                  f"{r['velocity'] / 1e5:g} | {r['f']:.3f} | {r['ke_cm_over_E']:.3f} | {r['u_over_E']:.3f} | "
                  f"{r['p_over_mpv']:.3f} | {_fast_column(r)} | {_hot_column(r)} | {r['end_time']:.2f} | {r['end_reason']} |")
     L += history_table(rows)
+    L += reaccumulation_table(rows)
     return "\n".join(L) + "\n"
+
+
+def reaccumulation_table(rows) -> list:
+    """Lines of the N-body phase of the records made with --reaccumulate, or none."""
+    done = sorted((r for r in rows if "f_reaccumulated" in r), key=_order)
+    if not done:
+        return []
+    L = ["", "## After the N-body phase", "",
+         "Runs with `--reaccumulate TIME`: the final state handed to REBOUND (`sph.analysis.reaccumulation`, "
+         "default settings: merge when bound at contact, else bounce) and followed for TIME.  f: the energy "
+         "criterion at the end of the SPH run (the campaigns' f); largest body and its bound mass (the bodies "
+         "bound to it included) after the N-body phase, over M_t.", "",
+         "| R (km) | Q (erg/g) | N_t + N_p | target | EOS | v (km/s) | t_end SPH (s) | N-body time (d) | f | "
+         "largest body | bound mass | bodies |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in done:
+        L.append(f"| {r['target_radius'] / 1e5:g} | {r['Q']:.3g} | {r['n_target_particles']} + {r['n_impactor_particles']} | "
+                 f"{_target(r)} | {eos_of(r)} | {r['velocity'] / 1e5:g} | {r['end_time']:.1f} | "
+                 f"{r['reaccumulation_time'] / 86400:g} | {r['f']:.3f} | {r['f_reaccumulated']:.3f} | "
+                 f"{r['bound_reaccumulated']:.3f} | {r['n_bodies_reaccumulated']} |")
+    return L
 
 
 def _order(r):
@@ -279,21 +331,39 @@ def main(argv=None):
                     help="a pre-shattered target (scene option shattered: D = 1 from the start)")
     ap.add_argument("--history", type=int, default=0, metavar="N",
                     help="a snapshot every N steps and the damage / escaping-mass history (default 0: none)")
+    ap.add_argument("--reaccumulate", metavar="TIME", default=None,
+                    help="follow each final state's N-body phase for TIME (e.g. 10day; the pair's SPH runs "
+                         "are reused when their records and final snapshots are there)")
     ap.add_argument("--report-only", action="store_true")
     add_cap_option(ap)
     args = ap.parse_args(argv)
     try:
         R = parse_quantity(args.radius, "length", "radius")
         Q = parse_quantity(args.Q, "specific_energy", "Q")
+        t_nbody = None if args.reaccumulate is None else parse_quantity(args.reaccumulate, "time", "reaccumulate")
     except ValueError as e:
         ap.error(str(e))
+    if t_nbody is not None and not t_nbody > 0:
+        ap.error(f"--reaccumulate={args.reaccumulate} is not allowed; it must be a time > 0 (e.g. 10day)")
     if not (R > 0 and Q > 0 and args.n_target >= 1):
         ap.error(f"need --radius > 0, --Q > 0 and --n-target >= 1 (got {R!r} cm, {Q!r} erg/g, {args.n_target})")
     if args.history < 0:
         ap.error(f"--history={args.history} is not allowed; it must be >= 0 (0: no history)")
     rows = json.loads(RECORDS.read_text()) if RECORDS.is_file() else []
     if not args.report_only:
-        new = run_pair(R, Q, args.n_target, args.eos, args.damage_cap, args.shattered, args.history)
+        pair = [(_spec_and_dir(R, Q, args.n_target, args.eos, args.damage_cap, args.shattered, v)[1],
+                 {"velocity": v, "target_radius": R, "Q": Q, "n_target": args.n_target, "eos": args.eos,
+                  "damage_cap": args.damage_cap, "shattered": bool(args.shattered)}) for v in SPEEDS]
+        made = [next((r for r in rows if _key(r) == _key(k)), None) for _, k in pair]
+        if t_nbody is not None and all(made) and all(any(d.glob("snap_*.nc")) for d, _ in pair):
+            new = [dict(r) for r in made]          # reuse the pair's SPH runs
+        else:
+            new = run_pair(R, Q, args.n_target, args.eos, args.damage_cap, args.shattered, args.history)
+        if t_nbody is not None:
+            for r, (d, _) in zip(new, pair):
+                r.update(reaccumulated(d, t_nbody))
+                print(json.dumps({k: r[k] for k in ("velocity", "f", "f_handoff", "f_reaccumulated",
+                                                   "bound_reaccumulated")}), flush=True)
         keep = [r for r in rows if not any(_key(r) == _key(n) for n in new)]
         rows = keep + new
         _atomic(RECORDS, json.dumps(rows, indent=1))
