@@ -22,10 +22,10 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/python -m sph.demo
 
-# one pytest process per core (pytest-xdist): most of the suite's time is numba compiling the
+# one pytest process per logical CPU (pytest-xdist): most of the suite's time is numba compiling the
 # kernels' variants, one core each
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto
+	$(BIN)/python -m pytest -q -n logical
 
 verify: $(STAMP)
 	$(BIN)/python -m pytest -q -m verify
