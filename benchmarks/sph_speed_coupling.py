@@ -345,6 +345,8 @@ def main(argv=None):
         ap.error(str(e))
     if t_nbody is not None and not t_nbody > 0:
         ap.error(f"--reaccumulate={args.reaccumulate} is not allowed; it must be a time > 0 (e.g. 10day)")
+    if t_nbody is not None and args.report_only:
+        ap.error("--reaccumulate runs the N-body phase; it cannot go with --report-only")
     if not (R > 0 and Q > 0 and args.n_target >= 1):
         ap.error(f"need --radius > 0, --Q > 0 and --n-target >= 1 (got {R!r} cm, {Q!r} erg/g, {args.n_target})")
     if args.history < 0:
