@@ -59,3 +59,13 @@ def test_runs_of_the_earlier_solver_rules_never_share_a_fingerprint_with_new_one
     explicit = dict(doc, scene={**current["scene"], **{k: SOLVER_OPTIONS[k] for k in EARLIER_DEFAULTS}})
     assert parse_campaign(current, source="current").fingerprint != earlier
     assert parse_campaign(explicit, source="explicit").fingerprint == parse_campaign(current, source="c").fingerprint
+
+
+def test_stage_two_at_the_paper_resolution_resumes_stage_one_runs():
+    """The five-angle 3 km/s campaign at 42,000 particles shares stage 1's settings, so its 0 and
+    45 deg groups are stage 1's runs and only the other angles are new."""
+    stage1 = load_campaign(ROOT / "examples" / "paper_resolution_basalt.toml")
+    stage2 = load_campaign(ROOT / "examples" / "paper_resolution_basalt_angles.toml")
+    assert stage2.fingerprint == stage1.fingerprint
+    runs = ROOT / "data" / "reproduction" / "paper_resolution" / "runs"
+    assert len(_load_existing(runs, stage2.fingerprint)) == len(sorted(runs.glob("*.nc")))
