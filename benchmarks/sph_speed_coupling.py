@@ -118,8 +118,13 @@ def _q3(r) -> float:
     return float(f"{r['Q']:.3g}")
 
 
+def _key_of(v, R, Q, n_target, eos, damage_cap, shattered):
+    """The key of the record of one run (Q to 3 digits, as :func:`_q3`)."""
+    return (v, R, float(f"{Q:.3g}"), n_target, eos, damage_cap, bool(shattered))
+
+
 def _key(r):
-    return (r["velocity"], r["target_radius"], _q3(r), r["n_target"], eos_of(r), rule_of(r), shattered_of(r))
+    return _key_of(r["velocity"], r["target_radius"], r["Q"], r["n_target"], eos_of(r), rule_of(r), shattered_of(r))
 
 
 def crossing_time(radius: float) -> float:
@@ -353,17 +358,16 @@ def main(argv=None):
         ap.error(f"--history={args.history} is not allowed; it must be >= 0 (0: no history)")
     rows = json.loads(RECORDS.read_text()) if RECORDS.is_file() else []
     if not args.report_only:
-        pair = [(_spec_and_dir(R, Q, args.n_target, args.eos, args.damage_cap, args.shattered, v)[1],
-                 {"velocity": v, "target_radius": R, "Q": Q, "n_target": args.n_target, "eos": args.eos,
-                  "damage_cap": args.damage_cap, "shattered": bool(args.shattered)}) for v in SPEEDS]
-        made = [next((r for r in rows if _key(r) == _key(k)), None) for _, k in pair]
-        if t_nbody is not None and all(made) and all(any(d.glob("snap_*.nc")) for d, _ in pair):
+        pair = (R, Q, args.n_target, args.eos, args.damage_cap, args.shattered)
+        snapdir = {v: _spec_and_dir(*pair, v)[1] for v in SPEEDS}
+        made = [next((r for r in rows if _key(r) == _key_of(v, *pair)), None) for v in SPEEDS]
+        if t_nbody is not None and all(made) and all(any(d.glob("snap_*.nc")) for d in snapdir.values()):
             new = [dict(r) for r in made]          # reuse the pair's SPH runs
         else:
-            new = run_pair(R, Q, args.n_target, args.eos, args.damage_cap, args.shattered, args.history)
+            new = run_pair(*pair, args.history)
         if t_nbody is not None:
-            for r, (d, _) in zip(new, pair):
-                r.update(reaccumulated(d, t_nbody))
+            for r in new:
+                r.update(reaccumulated(snapdir[r["velocity"]], t_nbody))
                 print(json.dumps({k: r[k] for k in ("velocity", "f", "f_handoff", "f_reaccumulated",
                                                    "bound_reaccumulated")}), flush=True)
         keep = [r for r in rows if not any(_key(r) == _key(n) for n in new)]

@@ -912,8 +912,11 @@ def speed_ratio_rows(page) -> list[dict]:
         for g in sec.report.groups:
             by.setdefault((d.material, d.aim, g.radius, g.angle), {})[d.velocity] = g
     out = []
-    for (mat, aim, R, angle), gs in sorted(by.items(), key=lambda kv: (kv[0][0], AIMS.index(kv[0][1]),
-                                                                       kv[0][3], kv[0][2])):
+    def order(key):
+        mat, aim, R, angle = key
+        return mat, AIMS.index(aim), angle, R
+
+    for (mat, aim, R, angle), gs in sorted(by.items(), key=lambda kv: order(kv[0])):
         if len(gs) < 2:
             continue
         v1, v2 = sorted(gs)[:2]

@@ -661,7 +661,7 @@ def test_the_two_aims_are_kept_apart(tmp_path):
         assert r["ratio"] / c["ratio"] == pytest.approx(1.5, rel=0.15)
     assert all(r["ref"] is None for r in an.paper_resolution_rows(page, secs[2]))
     assert all(r["ref"] is not None for r in an.paper_resolution_rows(page, secs[0]))
-    assert [r["aim"] for r in an.gravity_slope_rows(page)] == []          # two radii: no slopes
+    assert an.gravity_slope_rows(page) == []                               # two radii: no slopes
     text = pg.write(page, tmp_path / "out", "cmd", figures=False).read_text()
     assert "## 8. At the paper's resolution: basalt at 0, 45 deg (45 deg with both aims), 3 and 5 km/s" in text
     assert "### 8.3 basalt 3 km/s, surface aim at 45 deg, 42000 target particles (campaign `prs`)" in text
