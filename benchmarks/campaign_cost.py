@@ -2,13 +2,18 @@
 
 Run:  python -m benchmarks.campaign_cost [FOLDER ...]
 
-FOLDER: run folders under data/reproduction (default: the two paper-resolution campaigns, the
-runs of the current solver at 42,000 target particles).  Printed per folder and for all of them:
-the runs, the median and quartiles of ``n_target * steps / wall`` (target particle-steps per
-second per core: each run's wall time is one worker's time), the median steps per regime (the
-regime as ``sph.runs.campaign.run_cost`` assigns it) scaled to ``COST_N_REF`` by the model's
-N^(1/3) law, and the model's estimate of a run's wall time against the measured median.  The
-model's constants are ``sph.runs.campaign.COST_RATE`` and ``COST_STEPS``.
+FOLDER: run folders under data/reproduction (default: the calibration set, the runs of the current
+solver: the two paper-resolution campaigns at 42,000 target particles and the strength-regime
+growth-law campaign at 5000 with the default law, which has both speeds).  Printed per folder and
+for all of them: the runs, the median and quartiles of ``n_target * steps / wall`` (target
+particle-steps per second per core: each run's wall time is one worker's time), the model's steps
+against each run's (a property of the solver, not of the machine's load) and its wall time against
+each run's.  Then the least-squares fit of the step law per regime (the regime as
+``sph.runs.campaign.run_cost`` assigns it),
+
+    log steps - (1/3) log(n_target / COST_N_REF) = log S + a log(v / COST_V_REF) + b log(R / COST_R_REF),
+
+beside the model's constants ``sph.runs.campaign.COST_RATE`` and ``COST_STEPS`` (S, a, b).
 """
 from __future__ import annotations
 
@@ -18,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-DEFAULT = ("paper_resolution", "paper_resolution_aim_surface")
+DEFAULT = ("paper_resolution", "paper_resolution_aim_surface", "growth_law_cbrt")
 
 
 def run_records(folder: str) -> list[dict]:
@@ -40,31 +45,48 @@ def _spec(r: dict):
 
 
 def summary(records: list[dict]) -> dict:
-    """Measured rate and steps of the runs, and the model's estimate of their wall time."""
-    from sph.runs.campaign import COST_N_REF, run_cost
+    """Measured rate and steps of the runs, and the model's estimate of their steps and wall time."""
+    from sph.runs.campaign import run_cost
 
     rate = np.array([r["n_target_particles"] * r["n_steps"] / r["wall_time"] for r in records])
     wall = np.array([r["wall_time"] for r in records])
+    steps = np.array([r["n_steps"] for r in records], float)
     costs = [run_cost(_spec(r)) for r in records]
     model = np.array([c["seconds"] for c in costs])
-    steps_ref = {}
-    for regime in ("strength", "gravity"):
-        s = [r["n_steps"] / (r["n_target_particles"] / COST_N_REF) ** (1.0 / 3.0)
-             for r, c in zip(records, costs) if c["regime"] == regime]
-        steps_ref[regime] = (len(s), float(np.median(s)) if s else None)
+    model_steps = np.array([c["steps"] for c in costs])
     return {"n": len(records), "rate": np.percentile(rate, [25, 50, 75]), "rate_max": float(rate.max()),
-            "steps_ref": steps_ref,
+            "regimes": {g: sum(c["regime"] == g for c in costs) for g in ("strength", "gravity")},
+            "steps_over_measured": np.percentile(model_steps / steps, [25, 50, 75]),
             "wall_median": float(np.median(wall)), "model_median": float(np.median(model)),
             "model_over_measured": np.percentile(model / wall, [25, 50, 75])}
 
 
+def fit_step_law(records: list[dict]) -> dict:
+    """Per regime, the least-squares (S, a, b) of the step law in the module docstring (N exponent
+    held at 1/3), with the number of runs and the quartiles of measured / fitted steps."""
+    from sph.runs.campaign import COST_N_REF, COST_R_REF, COST_V_REF, run_cost
+
+    out = {}
+    regimes = [run_cost(_spec(r))["regime"] for r in records]
+    for regime in ("strength", "gravity"):
+        rs = [r for r, g in zip(records, regimes) if g == regime]
+        if len(rs) < 3:
+            continue
+        y = np.log([r["n_steps"] / (r["n_target_particles"] / COST_N_REF) ** (1.0 / 3.0) for r in rs])
+        a = np.column_stack([np.ones(len(rs)), np.log([r["velocity"] / COST_V_REF for r in rs]),
+                             np.log([r["target_radius"] / COST_R_REF for r in rs])])
+        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+        out[regime] = {"n": len(rs), "S": float(np.exp(coef[0])), "a": float(coef[1]), "b": float(coef[2]),
+                       "measured_over_fit": np.percentile(np.exp(y - a @ coef), [25, 50, 75])}
+    return out
+
+
 def _print(name: str, s: dict) -> None:
     q = s["rate"]
-    print(f"{name}: {s['n']} runs; n_target*steps/wall {q[1]:.3g} (quartiles {q[0]:.3g}, {q[2]:.3g}) "
-          "particle-steps/s per core")
-    for regime, (n, med) in s["steps_ref"].items():
-        if n:
-            print(f"  {regime}: {n} runs, median steps scaled to N_ref {med:.0f}")
+    print(f"{name}: {s['n']} runs ({s['regimes']['strength']} strength, {s['regimes']['gravity']} gravity); "
+          f"n_target*steps/wall {q[1]:.3g} (quartiles {q[0]:.3g}, {q[2]:.3g}) particle-steps/s per core")
+    m = s["steps_over_measured"]
+    print(f"  steps: model / measured per run {m[1]:.2f} (quartiles {m[0]:.2f}, {m[2]:.2f})")
     m = s["model_over_measured"]
     print(f"  run wall time: measured median {s['wall_median']:.0f} s, model median {s['model_median']:.0f} s; "
           f"model / measured per run {m[1]:.2f} (quartiles {m[0]:.2f}, {m[2]:.2f})")
@@ -83,6 +105,15 @@ def main(argv=None):
         every += recs
     if len(args.folders) > 1:
         _print("all", summary(every))
+    from sph.runs.campaign import COST_RATE, COST_STEPS
+
+    print(f"rate: median of the runs {summary(every)['rate'][1]:.3g}, COST_RATE {COST_RATE:.3g}")
+    for regime, f in fit_step_law(every).items():
+        c = COST_STEPS[regime]
+        q = f["measured_over_fit"]
+        print(f"step law, {regime} ({f['n']} runs): fit S = {f['S']:.0f}, a = {f['a']:.3f}, b = {f['b']:.3f} "
+              f"(measured / fit quartiles {q[0]:.2f}, {q[2]:.2f}); "
+              f"COST_STEPS S = {c['steps']:.0f}, a = {c['speed']:.3f}, b = {c['radius']:.3f}")
 
 
 if __name__ == "__main__":

@@ -36,9 +36,9 @@ dask-jobqueue (a scheduler in this process, workers in batch jobs of ``cores`` c
 they give: a run's record depends on its spec and runner only, and the client orders everything.
 
 Cost estimate (:func:`estimate_cost`, ``sph campaign --dry-run``): one run costs
-n_target * steps / COST_RATE core-seconds with steps = COST_STEPS[regime] * (n_target / 1e4)^(1/3)
-(Courant step dt ~ h / c ~ N^(-1/3) over an N-independent number of crossing times); the
-figures are measured on the project's machine (benchmarks/results/sph_qdstar_*.md).
+n_target * steps / COST_RATE core-seconds with steps = S (n_target / 1e4)^(1/3) (v / 3 km/s)^a
+(R_t / 1 km)^b per regime (Courant step dt ~ h / (c + v) ~ N^(-1/3) over an N-independent number
+of crossing times); the constants are fitted to the committed runs (``benchmarks.campaign_cost``).
 
 Safety.  Before any work the output paths are checked (``qdstar.checks``: a file where a file is
 expected, a writable directory, room on the disk for the estimated run files), and the campaign
@@ -676,17 +676,24 @@ def batch_job_script(cluster: dict, address: str = PLACEHOLDER_ADDRESS) -> str:
 # ----------------------------------------------------------------------------------------------
 #: Cost model of one SPH impact run (docs/campaigns.md, "Cost estimate"):
 #:   wall time on one core = n_target * steps / COST_RATE,
-#:   steps = COST_STEPS[regime] * (n_target / COST_N_REF)^(1/3)
-#: (the time step is Courant-limited, dt ~ h / c ~ N^(-1/3), and the end rule stops a run after a
-#: number of crossing times that does not depend on N; the steps of the same groups at 5000 and
-#: 42,000 target particles grow as N^0.34).  COST_RATE and the gravity-regime steps are the medians
-#: over the 109 runs of the two paper-resolution campaigns (42,000 target particles, the current
-#: solver, 2 workers x 1 thread on the project's 2-core machine; ``python -m benchmarks.campaign_cost``);
-#: the strength-regime steps, which those campaigns have not reached yet, are the median of the five
-#: 3 m runs at 10,014 particles of benchmarks/results/sph_qdstar_qdstar.md (an earlier solver).
-COST_RATE = 9.6e4  # target particle-steps per second per core
-COST_STEPS = {"strength": 1960.0, "gravity": 744.0}  # at COST_N_REF target particles
+#:   steps = S * (n_target / COST_N_REF)^(1/3) * (v / COST_V_REF)^a * (R_t / COST_R_REF)^b,
+#: with (S, a, b) = COST_STEPS[regime].  The time step is Courant-limited, dt ~ h / (c + v) ~
+#: N^(-1/3), and the end rule stops a run after a number of crossing times that does not depend on N
+#: (the steps of the same groups at 5000 and 42,000 target particles grow as N^0.34); a faster
+#: projectile shortens the early steps (a ~ 1), and in the gravity regime larger targets end after
+#: fewer steps (b = -0.3, fitted, not derived; the end rule's speed tolerance is a fraction of the
+#: escape speed, which grows with R_t).  The constants are the least-squares fit (S, a, b) and the
+#: median rate over the current solver's committed runs (``python -m benchmarks.campaign_cost``: the
+#: two paper-resolution campaigns at 42,000 particles and the strength-regime growth-law campaign at
+#: 5000, 196 runs, 2 workers x 1 thread on the project's 2-core machine, at times beside other work);
+#: measured / fitted steps per run, quartiles: 0.93-1.05 (strength, 25 runs), 0.84-1.20 (gravity, 171).
+#: The strength-regime S is at COST_R_REF = 1 km, outside its runs (3 cm - 3 m): only S R^b is used.
+COST_RATE = 1.52e5  # target particle-steps per second per core
+COST_STEPS = {"strength": {"steps": 4100.0, "speed": 1.03, "radius": 0.11},
+              "gravity": {"steps": 1240.0, "speed": 0.91, "radius": -0.30}}  # S at the reference values
 COST_N_REF = 1.0e4
+COST_V_REF = 3.0e5  # cm/s
+COST_R_REF = 1.0e5  # cm
 #: runs per Q_D* group expected: mean of the seven distinct groups of benchmarks/results/sph_demo.md
 #: and sph_qdstar_*.md (4, 4, 6, 6, 4, 5, 6); at least 3, at most [driver] max_runs
 COST_RUNS_PER_GROUP = 5
@@ -707,7 +714,9 @@ def _regime(spec: ImpactSpec) -> str:
 def run_cost(spec: ImpactSpec) -> dict:
     """Estimated steps and single-core wall time (s) of one SPH run of ``spec`` (see :data:`COST_RATE`)."""
     regime = _regime(spec)
-    steps = COST_STEPS[regime] * (spec.n_target / COST_N_REF) ** (1.0 / 3.0)
+    law = COST_STEPS[regime]
+    steps = (law["steps"] * (spec.n_target / COST_N_REF) ** (1.0 / 3.0) * (spec.velocity / COST_V_REF) ** law["speed"]
+             * (spec.target_radius / COST_R_REF) ** law["radius"])
     return {"regime": regime, "steps": steps, "seconds": spec.n_target * steps / COST_RATE}
 
 
@@ -796,13 +805,16 @@ def dry_run(campaign: Campaign, *, scheduler: str | None = None, executor: str =
     else:
         lines.append(f"  runs: {nr['low']} to {nr['high']}, expected {nr['expected']} "
                      f"({rpg['low']} to {rpg['high']} per Q_D* group, expected {rpg['expected']})")
-    per_run = {}
+    per_run: dict[tuple, list] = {}
     for g in campaign.active_part().groups:
         c = run_cost(g)
-        per_run[(g.n_target, c["regime"])] = c
-    for (n, regime), c in sorted(per_run.items()):
-        lines.append(f"  per run, {n} target particles, {regime} regime: {c['steps']:.0f} steps, "
-                     f"{_hours(c['seconds'] / 3600.0)} on one core")
+        per_run.setdefault((g.n_target, c["regime"]), []).append(c)
+    for (n, regime), cs in sorted(per_run.items()):
+        lo, hi = min(cs, key=lambda c: c["seconds"]), max(cs, key=lambda c: c["seconds"])
+        steps = f"{lo['steps']:.0f}" if lo is hi else f"{lo['steps']:.0f} to {hi['steps']:.0f}"
+        secs = (_hours(lo["seconds"] / 3600.0) if lo is hi else
+                f"{_hours(lo['seconds'] / 3600.0)} to {_hours(hi['seconds'] / 3600.0)}")
+        lines.append(f"  per run, {n} target particles, {regime} regime: {steps} steps, {secs} on one core")
     if campaign.mode == "explicit":
         lines.append(f"  core-hours: {ch['expected']:.3g}")
     else:

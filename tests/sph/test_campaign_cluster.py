@@ -16,6 +16,7 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 import xarray as xr
 
@@ -206,16 +207,45 @@ def test_dry_run_starts_no_scheduler():
 
 
 def test_cost_model_against_the_committed_runs():
-    """COST_RATE and the gravity-regime steps are medians over the paper-resolution runs committed
-    when they were set (109 runs, model / measured per run: median 1.03; benchmarks.campaign_cost).
-    Runs committed since (other angles end sooner or later) move that median; the estimate must stay
-    within a factor 1.5 of their wall times in the median, or the model needs recalibrating."""
+    """COST_RATE is the median rate and COST_STEPS the least-squares step law over the current
+    solver's committed runs (196 when they were set; benchmarks.campaign_cost).  Steps are the
+    solver's, not the machine's: the model's steps stay within 0.75-1.33 of the measured ones in
+    the quartiles (0.84 and 1.16 when set); wall times carry the machine's load, so only their
+    median is held, within a factor 1.5.  Runs committed since move both: outside these bounds the
+    model needs recalibrating."""
     from benchmarks.campaign_cost import DEFAULT, run_records, summary
 
     s = summary([r for f in DEFAULT for r in run_records(f)])
-    assert s["n"] >= 109
+    assert s["n"] >= 196 and s["regimes"]["strength"] >= 25
+    q = s["steps_over_measured"]
+    assert 0.75 < q[0] and q[2] < 1.33
     med = s["model_over_measured"][1]
     assert 1 / 1.5 < med < 1.5
+
+
+def test_step_law_fit_recovers_a_known_law():
+    """fit_step_law on records made from a known (S, a, b) with 5 % log-normal scatter gives it back."""
+    from benchmarks.campaign_cost import fit_step_law
+
+    rng = np.random.default_rng(3)
+    recs = []
+    for v in (3e5, 5e5):
+        for R in (1e5, 1e6, 1e7):
+            for n in (5000, 42000):
+                for k in range(3):
+                    steps = 1000.0 * (n / 1e4) ** (1 / 3) * (v / 3e5) ** 0.8 * (R / 1e5) ** -0.25
+                    recs.append({"material": "basalt", "impactor_material": "basalt", "velocity": v,
+                                 "target_radius": R, "angle": 45.0, "impactor_mass": 1e-3 * 4.19 * 2.7 * R ** 3,
+                                 "n_target_particles": n, "n_steps": steps * np.exp(0.05 * rng.standard_normal()),
+                                 "wall_time": 100.0})
+    fit = fit_step_law(recs)
+    assert set(fit) == {"gravity"} and fit["gravity"]["n"] == len(recs)
+    g = fit["gravity"]
+    # least-squares standard errors of the exponents: scatter / (spread of the log variable * sqrt(n))
+    se_a = 0.05 / (np.std(np.log([r["velocity"] for r in recs])) * np.sqrt(len(recs)))
+    se_b = 0.05 / (np.std(np.log([r["target_radius"] for r in recs])) * np.sqrt(len(recs)))
+    assert abs(g["a"] - 0.8) < 4 * se_a and abs(g["b"] + 0.25) < 4 * se_b
+    assert g["S"] == pytest.approx(1000.0, rel=0.05)
 
 
 def test_cost_model_against_the_measured_demo():
