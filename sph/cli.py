@@ -216,8 +216,9 @@ def _campaign_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--executor", choices=("dask", "serial"), default="dask",
                    help="dask (default: the [cluster] engine) or serial (in-process, no cluster)")
     p.add_argument("--dry-run", action="store_true",
-                   help="print the engine, the batch job script (slurm, pbs) and the estimated core-hours; "
-                        "run, submit and write nothing")
+                   help="print the engine, the batch job script (slurm, pbs) and the estimated core-hours "
+                        "(of what is left, given the finished runs in the runs directory); run, submit and "
+                        "write nothing")
     p.add_argument("--only", action="append", default=[], metavar="KEY=V1,V2",
                    help="new runs only for the groups whose KEY (material, speed, radius, angle) is one of the "
                         "values, e.g. --only radius=3m,300m --only angle=0 (repeatable: all must match); the "
@@ -244,7 +245,8 @@ def _campaign(args) -> int:
     if args.only:
         camp = camp.select(_only(args.only))
     if args.dry_run:
-        print(dry_run(camp, scheduler=args.scheduler, executor=args.executor))
+        runs_dir = args.runs_dir if args.runs_dir is not None else Path(args.output).parent / "runs"
+        print(dry_run(camp, scheduler=args.scheduler, executor=args.executor, runs_dir=runs_dir))
         return 0
     out = run_campaign(camp, args.output, runs_dir=args.runs_dir, executor=args.executor,
                        scheduler=args.scheduler, progress=not _quiet(args),

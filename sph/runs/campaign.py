@@ -37,8 +37,9 @@ they give: a run's record depends on its spec and runner only, and the client or
 
 Cost estimate (:func:`estimate_cost`, ``sph campaign --dry-run``): one run costs
 n_target * steps / COST_RATE core-seconds with steps = S (n_target / 1e4)^(1/3) (v / 3 km/s)^a
-(R_t / 1 km)^b per regime (Courant step dt ~ h / (c + v) ~ N^(-1/3) over an N-independent number
-of crossing times); the constants are fitted to the committed runs (``benchmarks.campaign_cost``).
+(Q_g / 1e7 erg/g)^c per regime, Q_g the driver's first guess of Q_D* (Courant step dt ~ h / c ~
+N^(-1/3) set by the projectile's particles, whose h follows (Q / v^2)^(1/3), over an N-independent
+number of crossing times); the constants are fitted to the committed runs (``benchmarks.campaign_cost``).
 
 Safety.  Before any work the output paths are checked (``qdstar.checks``: a file where a file is
 expected, a writable directory, room on the disk for the estimated run files), and the campaign
@@ -676,24 +677,28 @@ def batch_job_script(cluster: dict, address: str = PLACEHOLDER_ADDRESS) -> str:
 # ----------------------------------------------------------------------------------------------
 #: Cost model of one SPH impact run (docs/campaigns.md, "Cost estimate"):
 #:   wall time on one core = n_target * steps / COST_RATE,
-#:   steps = S * (n_target / COST_N_REF)^(1/3) * (v / COST_V_REF)^a * (R_t / COST_R_REF)^b,
-#: with (S, a, b) = COST_STEPS[regime].  The time step is Courant-limited, dt ~ h / (c + v) ~
-#: N^(-1/3), and the end rule stops a run after a number of crossing times that does not depend on N
-#: (the steps of the same groups at 5000 and 42,000 target particles grow as N^0.34); a faster
-#: projectile shortens the early steps (a ~ 1), and in the gravity regime larger targets end after
-#: fewer steps (b = -0.3, fitted, not derived; the end rule's speed tolerance is a fraction of the
-#: escape speed, which grows with R_t).  The constants are the least-squares fit (S, a, b) and the
-#: median rate over the current solver's committed runs (``python -m benchmarks.campaign_cost``: the
-#: two paper-resolution campaigns at 42,000 particles and the strength-regime growth-law campaign at
-#: 5000, 196 runs, 2 workers x 1 thread on the project's 2-core machine, at times beside other work);
-#: measured / fitted steps per run, quartiles: 0.93-1.05 (strength, 25 runs), 0.84-1.20 (gravity, 171).
-#: The strength-regime S is at COST_R_REF = 1 km, outside its runs (3 cm - 3 m): only S R^b is used.
+#:   steps = S * (n_target / COST_N_REF)^(1/3) * (v / COST_V_REF)^a * (Q_g / COST_Q_REF)^c,
+#: with (S, a, c) = COST_STEPS[regime] (Table III's larger term at the target radius) and Q_g the
+#: driver's first guess of the group's Q_D* (``sph.runs.driver.guess_qdstar``).  The time step is
+#: Courant-limited, dt ~ h / c ~ N^(-1/3), and the end rule stops a run after a number of crossing
+#: times that does not depend on N (the steps of the same groups at 5000 and 42,000 target particles
+#: grow as N^0.34).  The projectile's particles hold the smallest step (in every step of the
+#: strength-regime runs, benchmarks/results/sph_speed_block_steps_3m_*.md): at the projectile rule's
+#: fixed particle ratio their h is (m_p / M_t)^(1/3) ~ (Q / v^2)^(1/3) of the target's, so a group
+#: at higher Q_D* (3 cm against 3 m; large targets in the gravity regime) takes fewer steps and a
+#: faster one more (steps set by the projectile alone would give c = -1/3).  The constants are the
+#: least-squares fit and the median rate over the current solver's committed runs (``python -m
+#: benchmarks.campaign_cost``: the two paper-resolution campaigns at 42,000 particles and the
+#: strength-regime growth-law campaign at 5000, 201 runs, 2 workers x 1 thread on the project's
+#: 2-core machine, at times beside other work); measured / fitted steps per run, quartiles: 0.93 and
+#: 1.05 (strength, 26 runs), 0.84 and 1.14 (gravity, 175); on the 301 runs of the 5000-particle
+#: reproduction campaigns (earlier solvers, not fitted) 1.00 and 1.29, 0.79 and 1.27.
 COST_RATE = 1.52e5  # target particle-steps per second per core
-COST_STEPS = {"strength": {"steps": 4100.0, "speed": 1.03, "radius": 0.11},
-              "gravity": {"steps": 1240.0, "speed": 0.91, "radius": -0.30}}  # S at the reference values
+COST_STEPS = {"strength": {"steps": 1160.0, "speed": 1.63, "qdstar": -0.30},
+              "gravity": {"steps": 990.0, "speed": 0.98, "qdstar": -0.21}}  # S at the reference values
 COST_N_REF = 1.0e4
 COST_V_REF = 3.0e5  # cm/s
-COST_R_REF = 1.0e5  # cm
+COST_Q_REF = 1.0e7  # erg/g
 #: runs per Q_D* group expected: mean of the seven distinct groups of benchmarks/results/sph_demo.md
 #: and sph_qdstar_*.md (4, 4, 6, 6, 4, 5, 6); at least 3, at most [driver] max_runs
 COST_RUNS_PER_GROUP = 5
@@ -711,37 +716,64 @@ def _regime(spec: ImpactSpec) -> str:
         return "strength"
 
 
+def step_guess_qdstar(material: str, velocity: float, target_radius: float, angle: float) -> float:
+    """Q_g of the cost model (erg/g): the driver's first guess of the group's Q_D* (cm/s, cm, deg),
+    or COST_Q_REF where the catalogue has no law for the material and speed."""
+    try:
+        return guess_qdstar(material, velocity, target_radius, angle)
+    except ValueError:
+        return COST_Q_REF
+
+
 def run_cost(spec: ImpactSpec) -> dict:
-    """Estimated steps and single-core wall time (s) of one SPH run of ``spec`` (see :data:`COST_RATE`)."""
+    """Estimated steps and single-core wall time (s) of one SPH run of ``spec`` (see :data:`COST_RATE`),
+    and its regime (Table III's larger term; shown by the dry run)."""
     regime = _regime(spec)
     law = COST_STEPS[regime]
     steps = (law["steps"] * (spec.n_target / COST_N_REF) ** (1.0 / 3.0) * (spec.velocity / COST_V_REF) ** law["speed"]
-             * (spec.target_radius / COST_R_REF) ** law["radius"])
+             * (step_guess_qdstar(spec.material, spec.velocity, spec.target_radius, spec.angle) / COST_Q_REF)
+             ** law["qdstar"])
     return {"regime": regime, "steps": steps, "seconds": spec.n_target * steps / COST_RATE}
 
 
-def estimate_cost(campaign: Campaign) -> dict:
+def estimate_cost(campaign: Campaign, progress: list[dict] | None = None) -> dict:
     """Core-hours of the campaign by :func:`run_cost`: runs per group low / expected / high
     (qdstar mode: 3, :data:`COST_RUNS_PER_GROUP`, max_runs; explicit mode: the exact count),
     and the longest chain of runs of one group (a Q_D* search is sequential; with
-    ``batch = true`` up to three of its runs go at once)."""
+    ``batch = true`` up to three of its runs go at once).  With ``progress`` (per group, as
+    :func:`campaign_progress` gives it) only what is left: nothing for a finished group, and for
+    one with n finished runs max(1, k - n) of each count k."""
     max_runs = int(campaign.driver.get("max_runs", 8))
     if campaign.mode == "explicit":
         n = len(campaign.q_list) + len(campaign.q_over_guess)
         per_group = {"low": n, "expected": n, "high": n}
-        rounds = {"low": 1, "expected": 1, "high": 1}
     else:
         per_group = {"low": 3, "expected": min(max(3, COST_RUNS_PER_GROUP), max_runs), "high": max_runs}
-        # batch: a first run, then batches of up to three
-        rounds = ({k: 1 + -(-(v - 1) // 3) for k, v in per_group.items()} if campaign.driver.get("batch")
-                  else dict(per_group))
+
+    def rounds(v):
+        """Runs of a group one after the other: explicit runs all go at once; a Q_D* search is
+        sequential, with batch = true a first run, then batches of up to three."""
+        if campaign.mode == "explicit" or not v:
+            return min(v, 1)
+        return 1 + -(-(v - 1) // 3) if campaign.driver.get("batch") else v
+
+    left = []
+    for gi in range(len(campaign.groups)):
+        pg = progress[gi] if progress is not None else {"n_done": 0, "finished": False}
+        if pg["finished"]:
+            left.append({k: 0 for k in per_group})
+        elif campaign.mode == "explicit":
+            left.append({k: max(0, v - pg["n_done"]) for k, v in per_group.items()})
+        else:
+            left.append({k: max(1, v - pg["n_done"]) for k, v in per_group.items()})
     costs = [run_cost(g) for g in campaign.groups]
     run_s = [c["seconds"] for c in costs]
     out = {"n_groups": len(costs), "runs_per_group": per_group,
-           "n_runs": {k: v * len(costs) for k, v in per_group.items()},
-           "core_hours": {k: v * sum(run_s) / 3600.0 for k, v in per_group.items()},
-           "chain_hours": {k: rounds[k] * max(run_s, default=0.0) / 3600.0 for k in per_group},
-           "longest_run_hours": max(run_s, default=0.0) / 3600.0}
+           "n_runs": {k: sum(lf[k] for lf in left) for k in per_group},
+           "core_hours": {k: sum(lf[k] * r for lf, r in zip(left, run_s)) / 3600.0 for k in per_group},
+           "chain_hours": {k: max((rounds(lf[k]) * r for lf, r in zip(left, run_s)), default=0.0) / 3600.0
+                           for k in per_group},
+           "longest_run_hours": max((r for lf, r in zip(left, run_s) if lf["high"]), default=0.0) / 3600.0}
     return out
 
 
@@ -762,16 +794,27 @@ def _hours(h: float) -> str:
     return f"{h:.3g} h ({h / 24:.3g} d)"
 
 
-def dry_run(campaign: Campaign, *, scheduler: str | None = None, executor: str = "dask") -> str:
+def dry_run(campaign: Campaign, *, scheduler: str | None = None, executor: str = "dask", runs_dir=None) -> str:
     """What ``sph campaign FILE --dry-run`` prints: the engine, for a batch system the job script
-    dask-jobqueue would submit (nothing is submitted, no scheduler is started), and the cost estimate."""
+    dask-jobqueue would submit (nothing is submitted, no scheduler is started), and the cost estimate;
+    with ``runs_dir`` holding run files of the campaign, the estimate of what is left to run."""
     cl = effective_cluster(campaign.cluster, scheduler)
     threads = cl["threads_per_worker"]
-    n_active = len(campaign.active_groups())
+    active = campaign.active_groups()
     lines = [f"campaign {campaign.name}: {len(campaign.groups)} groups, mode {campaign.mode}, "
              f"runner {campaign.runner.get('kind', 'sph')}"
-             + ("" if campaign.active is None else f"; {n_active} selected (--only), the estimate covers those")]
-    cost = estimate_cost(campaign.active_part())
+             + ("" if campaign.active is None else f"; {len(active)} selected (--only), the estimate covers those")]
+    progress = campaign_progress(campaign, runs_dir) if runs_dir is not None else None
+    if progress is not None:
+        mine = [progress[i] for i in active]
+        n_fin = sum(pg["finished"] for pg in mine)
+        started = [pg for pg in mine if not pg["finished"] and pg["n_done"]]
+        lines.append(f"resuming: {sum(pg['n_done'] for pg in progress)} finished runs in {runs_dir}; of the "
+                     f"{len(mine)} groups estimated, {n_fin} finished, {len(started)} under way "
+                     f"({sum(pg['n_done'] for pg in started)} runs), {len(mine) - n_fin - len(started)} not started; "
+                     "the estimate covers what is left")
+        progress = mine
+    cost = estimate_cost(campaign.active_part(), progress)
     workers = None
     if executor == "serial":
         lines.append("engine: serial (in this process, one run at a time)")
@@ -806,7 +849,9 @@ def dry_run(campaign: Campaign, *, scheduler: str | None = None, executor: str =
         lines.append(f"  runs: {nr['low']} to {nr['high']}, expected {nr['expected']} "
                      f"({rpg['low']} to {rpg['high']} per Q_D* group, expected {rpg['expected']})")
     per_run: dict[tuple, list] = {}
-    for g in campaign.active_part().groups:
+    for k, g in enumerate(campaign.active_part().groups):
+        if progress is not None and progress[k]["finished"]:
+            continue
         c = run_cost(g)
         per_run.setdefault((g.n_target, c["regime"]), []).append(c)
     for (n, regime), cs in sorted(per_run.items()):
@@ -1240,6 +1285,80 @@ def _quiet_shutdown(pool) -> None:
         signal.signal(signal.SIGINT, old)
 
 
+class CampaignReplay:
+    """Every group's state replayed against the finished runs ``existing`` ({run_id: record}, this
+    campaign's run files).  Q_D* groups advance in batches (:meth:`sph.runs.driver.QDStarSearch.propose_batch`;
+    one run per batch unless [driver] batch = true): a batch's records are told to the search in the
+    batch's order once all of them are in, so the search depends only on the records, never on which
+    worker finished first - the condition for an exact resume.  ``todo[gi]``: the specs group gi needs
+    run now (empty: the group is finished, or, explicit mode, has all its runs)."""
+
+    def __init__(self, campaign: Campaign, existing: dict):
+        self.campaign, self.existing = campaign, existing
+        self.searches: list = []
+        self.batches: dict[int, list] = {}
+        self.got: dict[int, dict] = {}
+        self.done_records: dict[str, dict] = {}
+        self.order: dict[str, tuple] = {}
+        self.used_existing: set[str] = set()
+        self.todo: list[list] = []
+        for gi in range(len(campaign.groups)):
+            if campaign.mode == "qdstar":
+                self.searches.append(campaign.search(gi))
+                self.todo.append(self.advance(gi))
+            else:
+                self.todo.append([spec for spec in campaign.explicit_specs(gi) if self.known(gi, spec) is None])
+
+    def record(self, gi: int, rec: dict) -> None:
+        """A finished run of group gi."""
+        self.done_records[rec["run_id"]] = rec
+        self.order[rec["run_id"]] = (gi, rec["Q"])
+
+    def known(self, gi: int, spec):
+        """The record of ``spec`` if it has run (told or in a run file), else None."""
+        rec = self.done_records.get(spec.run_id) or self.existing.get(spec.run_id)
+        if rec is not None:
+            if spec.run_id not in self.done_records:
+                self.used_existing.add(spec.run_id)
+            self.record(gi, rec)
+        return rec
+
+    def advance(self, gi: int) -> list:
+        """Tell completed batches, open new ones; return the specs of group gi to run now."""
+        s = self.searches[gi]
+        while True:
+            if gi not in self.batches:
+                batch = s.propose_batch()
+                if not batch:
+                    return []
+                self.batches[gi], self.got[gi] = batch, {}
+            got = self.got[gi]
+            for spec in self.batches[gi]:
+                if spec.run_id not in got and (rec := self.known(gi, spec)) is not None:
+                    got[spec.run_id] = rec
+            missing = [sp for sp in self.batches[gi] if sp.run_id not in got]
+            if missing:
+                return missing
+            for spec in self.batches.pop(gi):
+                s.tell(got[spec.run_id])
+            self.got.pop(gi)
+
+    def n_done(self, gi: int) -> int:
+        """Finished runs of group gi."""
+        return sum(1 for g, _ in self.order.values() if g == gi)
+
+
+def campaign_progress(campaign: Campaign, runs_dir) -> list[dict] | None:
+    """Per group of ``campaign``: {"n_done": finished runs in ``runs_dir``, "finished": whether the
+    group needs no more}; None when ``runs_dir`` holds no run file.  A run file of other settings is
+    a ValueError naming it (as when the campaign runs)."""
+    runs_dir = Path(runs_dir)
+    if not runs_dir.is_dir() or not any(runs_dir.glob("*.nc")):
+        return None
+    rp = CampaignReplay(campaign, _load_existing(runs_dir, campaign.fingerprint))
+    return [{"n_done": rp.n_done(gi), "finished": not rp.todo[gi]} for gi in range(len(campaign.groups))]
+
+
 def _run_locked(campaign, output, runs_dir, executor, scheduler, runner, progress, log) -> dict:
     runs_dir.mkdir(parents=True, exist_ok=True)
     # under the lock no other writer of these paths lives: leftovers of killed writers go
@@ -1251,61 +1370,13 @@ def _run_locked(campaign, output, runs_dir, executor, scheduler, runner, progres
     runner_cfg = runner if runner is not None else campaign.runner
     threads = int(campaign.cluster.get("threads_per_worker", 1))
 
-    existing = _load_existing(runs_dir, fp)
-    say = log or (lambda s: None)
-
-    # per-group state.  Q_D* groups advance in batches (sph.runs.driver.QDStarSearch.propose_batch;
-    # one run per batch unless [driver] batch = true): a batch's records are told to the search in
-    # the batch's order once all of them are in, so the search only depends on the records, never
-    # on which worker finished first - the condition for an exact resume.
-    searches = []
-    batches: dict[int, list] = {}
-    got: dict[int, dict] = {}
+    replay = CampaignReplay(campaign, _load_existing(runs_dir, fp))
+    searches, done_records, order = replay.searches, replay.done_records, replay.order
     dead: set[int] = set()
-    done_records: dict[str, dict] = {}
-    order: dict[str, tuple] = {}
-    used_existing: set[str] = set()
-
-    def known(gi, spec):
-        rec = done_records.get(spec.run_id) or existing.get(spec.run_id)
-        if rec is not None:
-            if spec.run_id not in done_records:
-                used_existing.add(spec.run_id)
-            done_records[spec.run_id] = rec
-            order[spec.run_id] = (gi, rec["Q"])
-        return rec
-
-    def advance(gi) -> list:
-        """Tell completed batches, open new ones; return the specs of group gi to run now."""
-        s = searches[gi]
-        while True:
-            if gi not in batches:
-                batch = s.propose_batch()
-                if not batch:
-                    return []
-                batches[gi], got[gi] = batch, {}
-            for spec in batches[gi]:
-                if spec.run_id not in got[gi] and (rec := known(gi, spec)) is not None:
-                    got[gi][spec.run_id] = rec
-            missing = [sp for sp in batches[gi] if sp.run_id not in got[gi]]
-            if missing:
-                return missing
-            for spec in batches.pop(gi):
-                s.tell(got[gi][spec.run_id])
-            got.pop(gi)
-
-    first: list[tuple[int, ImpactSpec]] = []
-    active = set(campaign.active_groups())
-    for gi, base in enumerate(campaign.groups):
-        # a group outside the selection replays its finished runs and submits nothing
-        if campaign.mode == "qdstar":
-            searches.append(campaign.search(gi))
-            todo = advance(gi)
-        else:
-            todo = [spec for spec in campaign.explicit_specs(gi) if known(gi, spec) is None]
-        if gi in active:
-            first += [(gi, sp) for sp in todo]
-    n_resumed = len(used_existing)
+    say = log or (lambda s: None)
+    # a group outside the selection replays its finished runs and submits nothing
+    first = [(gi, sp) for gi in campaign.active_groups() for sp in replay.todo[gi]]
+    n_resumed = len(replay.used_existing)
     if n_resumed:
         say(f"resuming: {n_resumed} finished runs found in {runs_dir}")
         _write_results(done_records, order, output, attrs)
@@ -1351,11 +1422,10 @@ def _run_locked(campaign, output, runs_dir, executor, scheduler, runner, progres
                 if bar is not None:
                     bar.total = max(1, bar.total - 1)
                 continue
-            done_records[rec["run_id"]] = rec
-            order[rec["run_id"]] = (gi, rec["Q"])
+            replay.record(gi, rec)
             n_new += 1
             if campaign.mode == "qdstar" and gi not in dead:
-                for spec in advance(gi):
+                for spec in replay.advance(gi):
                     submit(gi, spec)
             _write_results(done_records, order, output, attrs)
             if bar is not None:

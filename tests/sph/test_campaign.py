@@ -332,3 +332,44 @@ def test_cli_selection_dry_run_and_bad_selection(tmp_path):
     lines = r.stdout.splitlines()
     assert sum("Q_D* =" in x for x in lines) == 1 and "R=3 m angle=0 deg" in r.stdout
     assert lines[-1] == f"5 other groups got no new runs (--only); their finished runs are in {tmp_path / 'o' / 'r.nc'}"
+
+
+def test_dry_run_of_a_campaign_under_way_estimates_what_is_left(tmp_path):
+    """With the runs directory of a campaign under way the estimate covers only what is left: a
+    finished group costs nothing, one with n finished runs max(1, k - n) of each count k, one not
+    started the full counts.  A finished campaign has nothing left; a runs directory with no run
+    file changes nothing."""
+    from sph.runs.campaign import campaign_progress, dry_run, estimate_cost
+
+    camp = load_campaign(write_toml(tmp_path))
+    out = tmp_path / "o" / "results.nc"
+    runs = out.parent / "runs"
+    full = estimate_cost(camp)
+    assert campaign_progress(camp, runs) is None and dry_run(camp, runs_dir=runs) == dry_run(camp)
+    part = camp.select({"radius": ["3m"]})
+    first = run_campaign(part, out, executor="serial", progress=False)
+    pg = campaign_progress(camp, runs)
+    done = set(part.active_groups())
+    assert [p["finished"] for p in pg] == [gi in done for gi in range(len(camp.groups))]
+    assert [p["n_done"] for p in pg if p["finished"]] == [r.n_runs for r in first["qdstar"] if r.n_runs]
+    left = estimate_cost(camp, pg)
+    rest = estimate_cost(camp.select({"radius": ["300m", "10km"]}).active_part())
+    assert left["n_runs"] == rest["n_runs"] and left["core_hours"] == pytest.approx(rest["core_hours"])
+    text = dry_run(camp, runs_dir=runs)
+    assert (f"resuming: {len(first['records'])} finished runs in {runs}; of the 6 groups estimated, 2 finished, "
+            "0 under way (0 runs), 4 not started" in text)
+    # one group's last run lost: that group is under way again, with one run or more to go
+    gi = min(done)
+    n = pg[gi]["n_done"]
+    last = max((r for r in first["records"] if abs(r["target_radius"] - camp.groups[gi].target_radius) < 1e-9
+                and abs(r["angle"] - camp.groups[gi].angle) < 1e-9), key=lambda r: r["Q"])
+    (runs / f"{last['run_id']}.nc").unlink()
+    pg2 = campaign_progress(camp, runs)
+    assert not pg2[gi]["finished"] and pg2[gi]["n_done"] <= n - 1
+    k = pg2[gi]["n_done"]
+    per = full["runs_per_group"]
+    left2 = estimate_cost(camp, pg2)
+    assert left2["n_runs"] == {key: rest["n_runs"][key] + max(1, per[key] - k) for key in per}
+    run_campaign(camp, out, executor="serial", progress=False)
+    nothing = estimate_cost(camp, campaign_progress(camp, runs))
+    assert nothing["n_runs"] == {"low": 0, "expected": 0, "high": 0} and nothing["core_hours"]["high"] == 0.0

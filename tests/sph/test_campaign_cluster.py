@@ -24,7 +24,7 @@ from qdstar.results import read_results
 from sph.cli import main as sph_main
 from sph.runs import campaign as cmod
 from sph.runs.campaign import (batch_job_script, dry_run, estimate_cost, load_campaign, parse_campaign,
-                               parse_walltime, run_campaign)
+                               parse_walltime, run_campaign, run_cost)
 
 pytest.importorskip("dask_jobqueue")
 
@@ -207,16 +207,16 @@ def test_dry_run_starts_no_scheduler():
 
 
 def test_cost_model_against_the_committed_runs():
-    """COST_RATE is the median rate and COST_STEPS the least-squares step law over the current
-    solver's committed runs (196 when they were set; benchmarks.campaign_cost).  Steps are the
-    solver's, not the machine's: the model's steps stay within 0.75-1.33 of the measured ones in
-    the quartiles (0.84 and 1.16 when set); wall times carry the machine's load, so only their
+    """COST_RATE is the median rate and COST_STEPS the least-squares step law per regime over the
+    current solver's committed runs (201 when they were set; benchmarks.campaign_cost).  Steps are
+    the solver's, not the machine's: the model's steps stay within 0.75-1.33 of the measured ones in
+    the quartiles (0.88 and 1.18 when set); wall times carry the machine's load, so only their
     median is held, within a factor 1.5.  Runs committed since move both: outside these bounds the
     model needs recalibrating."""
     from benchmarks.campaign_cost import DEFAULT, run_records, summary
 
     s = summary([r for f in DEFAULT for r in run_records(f)])
-    assert s["n"] >= 196 and s["regimes"]["strength"] >= 25
+    assert s["n"] >= 201 and s["regimes"]["strength"] >= 26
     q = s["steps_over_measured"]
     assert 0.75 < q[0] and q[2] < 1.33
     med = s["model_over_measured"][1]
@@ -224,45 +224,52 @@ def test_cost_model_against_the_committed_runs():
 
 
 def test_step_law_fit_recovers_a_known_law():
-    """fit_step_law on records made from a known (S, a, b) with 5 % log-normal scatter gives it back."""
+    """fit_step_law on records made from a known (S, a, c) per regime, with 5 % log-normal scatter,
+    gives it back: steps = S (N/1e4)^(1/3) (v / 3 km/s)^a (Q_g / 1e7 erg/g)^c, Q_g the driver's guess."""
     from benchmarks.campaign_cost import fit_step_law
+    from sph.runs.campaign import step_guess_qdstar
 
+    laws = {"strength": (2000.0, 1.5, -0.3), "gravity": (900.0, 0.9, -0.2)}
     rng = np.random.default_rng(3)
     recs = []
     for v in (3e5, 5e5):
-        for R in (1e5, 1e6, 1e7):
+        for R in (3.0, 300.0, 1e5, 1e6, 1e7):       # 3 cm, 3 m: strength; 1-100 km: gravity
             for n in (5000, 42000):
-                for k in range(3):
-                    steps = 1000.0 * (n / 1e4) ** (1 / 3) * (v / 3e5) ** 0.8 * (R / 1e5) ** -0.25
+                for angle in (0.0, 45.0, 75.0):
+                    S, a, c = laws["strength" if R < 1e3 else "gravity"]
+                    q = step_guess_qdstar("basalt", v, R, angle)
+                    steps = S * (n / 1e4) ** (1 / 3) * (v / 3e5) ** a * (q / 1e7) ** c
                     recs.append({"material": "basalt", "impactor_material": "basalt", "velocity": v,
-                                 "target_radius": R, "angle": 45.0, "impactor_mass": 1e-3 * 4.19 * 2.7 * R ** 3,
+                                 "target_radius": R, "angle": angle, "impactor_mass": 1e-3 * 4.19 * 2.7 * R ** 3,
                                  "n_target_particles": n, "n_steps": steps * np.exp(0.05 * rng.standard_normal()),
                                  "wall_time": 100.0})
     fit = fit_step_law(recs)
-    assert set(fit) == {"gravity"} and fit["gravity"]["n"] == len(recs)
-    g = fit["gravity"]
-    # least-squares standard errors of the exponents: scatter / (spread of the log variable * sqrt(n))
-    se_a = 0.05 / (np.std(np.log([r["velocity"] for r in recs])) * np.sqrt(len(recs)))
-    se_b = 0.05 / (np.std(np.log([r["target_radius"] for r in recs])) * np.sqrt(len(recs)))
-    assert abs(g["a"] - 0.8) < 4 * se_a and abs(g["b"] + 0.25) < 4 * se_b
-    assert g["S"] == pytest.approx(1000.0, rel=0.05)
+    assert set(fit) == set(laws)
+    for regime, (S, a, c) in laws.items():
+        f = fit[regime]
+        rs = [r for r in recs if (r["target_radius"] < 1e3) == (regime == "strength")]
+        assert f["n"] == len(rs)
+        # least-squares standard errors: scatter / (spread of the log regressor * sqrt(n)), the two
+        # regressors being correlated no more than a factor 2 inflates
+        lq = np.log([step_guess_qdstar("basalt", r["velocity"], r["target_radius"], r["angle"]) for r in rs])
+        se_a = 2 * 0.05 / (np.std(np.log([r["velocity"] for r in rs])) * np.sqrt(len(rs)))
+        se_c = 2 * 0.05 / (np.std(lq) * np.sqrt(len(rs)))
+        assert abs(f["a"] - a) < 4 * se_a and abs(f["c"] - c) < 4 * se_c
+        assert f["S"] == pytest.approx(S, rel=0.1)
 
 
 def test_cost_model_against_the_measured_demo():
     """examples/campaign_demo.toml, measured on the idle machine (benchmarks/results/sph_demo.md,
-    2026-12-24): 20 SPH runs (what the model expects for 4 groups), 77 s summed run wall time.  The
-    model's rate is the median of campaign runs at 42,000 particles made with two workers and
-    other work on the machine, so on an idle machine it may only overestimate, and by no more than
-    the fastest of those runs' rates over their median."""
-    from benchmarks.campaign_cost import DEFAULT, run_records, summary
-
+    2026-12-24): 20 SPH runs (what the model expects for 4 groups), 12,640 steps and 77 s summed
+    run wall time.  Runs the model was not fitted to (1000 particles): its steps must stay within
+    the band the committed runs are held to (0.75-1.33), its wall time within their factor 1.5 (the
+    rate is the median of runs at mixed load; the idle demo ran at 1.64e5 particle-steps/s)."""
     camp = load_campaign(ROOT / "examples" / "campaign_demo.toml")
     cost = estimate_cost(camp)
     assert cost["n_runs"]["expected"] == 20
-    s = summary([r for f in DEFAULT for r in run_records(f)])
-    fastest_over_median = s["rate_max"] / s["rate"][1]
-    over = cost["core_hours"]["expected"] * 3600 / 77.0
-    assert 1.0 <= over <= fastest_over_median
+    steps = sum(run_cost(g)["steps"] for g in camp.groups) * cost["runs_per_group"]["expected"]
+    assert 0.75 < steps / 12640 < 1.33
+    assert 1 / 1.5 < cost["core_hours"]["expected"] * 3600 / 77.0 < 1.5
     text = dry_run(camp)
     assert "local dask cluster on this machine, 2 workers" in text and "wall time on this machine" in text
 
