@@ -1347,6 +1347,10 @@ class CampaignReplay:
         """Finished runs of group gi."""
         return sum(1 for g, _ in self.order.values() if g == gi)
 
+    def progress(self) -> list[dict]:
+        """Per group: {"n_done": its finished runs, "finished": whether it needs no more}."""
+        return [{"n_done": self.n_done(gi), "finished": not self.todo[gi]} for gi in range(len(self.todo))]
+
 
 def campaign_progress(campaign: Campaign, runs_dir) -> list[dict] | None:
     """Per group of ``campaign``: {"n_done": finished runs in ``runs_dir``, "finished": whether the
@@ -1355,8 +1359,7 @@ def campaign_progress(campaign: Campaign, runs_dir) -> list[dict] | None:
     runs_dir = Path(runs_dir)
     if not runs_dir.is_dir() or not any(runs_dir.glob("*.nc")):
         return None
-    rp = CampaignReplay(campaign, _load_existing(runs_dir, campaign.fingerprint))
-    return [{"n_done": rp.n_done(gi), "finished": not rp.todo[gi]} for gi in range(len(campaign.groups))]
+    return CampaignReplay(campaign, _load_existing(runs_dir, campaign.fingerprint)).progress()
 
 
 def _run_locked(campaign, output, runs_dir, executor, scheduler, runner, progress, log) -> dict:
@@ -1407,7 +1410,10 @@ def _run_locked(campaign, output, runs_dir, executor, scheduler, runner, progres
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=max(campaign.n_runs_estimate(), n_resumed), initial=n_resumed, unit="run",
+            # the finished runs and the expected rest of the selected groups (the dry run's estimate)
+            pg = replay.progress()
+            left = estimate_cost(campaign.active_part(), [pg[gi] for gi in campaign.active_groups()])
+            bar = tqdm(total=n_resumed + left["n_runs"]["expected"], initial=n_resumed, unit="run",
                        desc=campaign.name, file=sys.stderr)
         for gi, spec in first:
             submit(gi, spec)
@@ -1435,6 +1441,9 @@ def _run_locked(campaign, output, runs_dir, executor, scheduler, runner, progres
         interrupted = True
     finally:
         if bar is not None:
+            if not interrupted:     # the estimate's total becomes the count made
+                bar.total = bar.n
+                bar.refresh()
             bar.close()
         if pool is not None:
             if interrupted:
