@@ -1343,13 +1343,12 @@ class CampaignReplay:
                 s.tell(got[spec.run_id])
             self.got.pop(gi)
 
-    def n_done(self, gi: int) -> int:
-        """Finished runs of group gi."""
-        return sum(1 for g, _ in self.order.values() if g == gi)
-
     def progress(self) -> list[dict]:
         """Per group: {"n_done": its finished runs, "finished": whether it needs no more}."""
-        return [{"n_done": self.n_done(gi), "finished": not self.todo[gi]} for gi in range(len(self.todo))]
+        n_done = [0] * len(self.todo)
+        for gi, _ in self.order.values():
+            n_done[gi] += 1
+        return [{"n_done": n, "finished": not todo} for n, todo in zip(n_done, self.todo)]
 
 
 def campaign_progress(campaign: Campaign, runs_dir) -> list[dict] | None:

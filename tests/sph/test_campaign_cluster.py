@@ -249,12 +249,12 @@ def test_step_law_fit_recovers_a_known_law():
         f = fit[regime]
         rs = [r for r in recs if (r["target_radius"] < 1e3) == (regime == "strength")]
         assert f["n"] == len(rs)
-        # least-squares standard errors: scatter / (spread of the log regressor * sqrt(n)), the two
-        # regressors being correlated no more than a factor 2 inflates
-        lq = np.log([step_guess_qdstar("basalt", r["velocity"], r["target_radius"], r["angle"]) for r in rs])
-        se_a = 2 * 0.05 / (np.std(np.log([r["velocity"] for r in rs])) * np.sqrt(len(rs)))
-        se_c = 2 * 0.05 / (np.std(lq) * np.sqrt(len(rs)))
-        assert abs(f["a"] - a) < 4 * se_a and abs(f["c"] - c) < 4 * se_c
+        # least-squares standard errors of (ln S, a, c): scatter * sqrt(diag((X^T X)^-1))
+        x = np.column_stack([np.ones(len(rs)), np.log([r["velocity"] / 3e5 for r in rs]),
+                             np.log([step_guess_qdstar("basalt", r["velocity"], r["target_radius"], r["angle"]) / 1e7
+                                     for r in rs])])
+        se = 0.05 * np.sqrt(np.diag(np.linalg.inv(x.T @ x)))
+        assert abs(f["a"] - a) < 4 * se[1] and abs(f["c"] - c) < 4 * se[2]
         assert f["S"] == pytest.approx(S, rel=0.1)
 
 
