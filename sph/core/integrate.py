@@ -112,6 +112,8 @@ import numpy as np
 from numba import njit, prange
 
 from sph.physics.eos import eos_all, pack, pressure_sound_speed
+from sph.core.block_steps import BlockStepper, sub_lists
+from sph.core.errors import NonFiniteError
 from sph.core.pair_loops import density_summation, pair_loop, zero_rates
 from sph.core.neighbours import NeighbourList, needs_rebuild_shares
 from sph.core.options import SCHEMES, SolverOptions
@@ -120,15 +122,6 @@ from sph.core.reconstruction import velocity_gradient
 __all__ = ["Integrator", "NonFiniteError", "Module", "SCHEMES"]
 
 #: time-integration schemes of :class:`Integrator` (see the module docstring)
-
-
-class NonFiniteError(FloatingPointError):
-    """A quantity became NaN or infinite; attributes particle, quantity, time."""
-
-    def __init__(self, particle: int, quantity: str, time: float, value=None):
-        self.particle, self.quantity, self.time = particle, quantity, time
-        super().__init__(f"non-finite {quantity} of particle {particle} at t = {time:.6g} s"
-                         + (f" (value {value})" if value is not None else ""))
 
 
 class Module:
@@ -586,6 +579,11 @@ class Integrator:
         # serial runs compute each pair once (sph.core.pair_loops, symmetric=True); threads gather
         self.symmetric = ((self.threads == 1 or p.n <= SYMMETRIC_THREADED_MAX) if o.symmetric is None
                           else bool(o.symmetric))
+        if self.scheme == "block":      # the active particles' rates only: the gather loop over their lists
+            if o.symmetric:
+                raise ValueError("symmetric=True is not allowed with scheme='block' (it evaluates the active "
+                                 "particles only, with the gather loop); use symmetric=None or False")
+            self.symmetric = False
         # scratch of the symmetric loop: the correction matrix sums M (N,3,3)
         self._mbuf = np.zeros((p.n if (self.symmetric and self.solid and self.correction) else 0, 3, 3))
         # with threads, the symmetric loop keeps one private set of rates per thread (summed after)
@@ -653,9 +651,18 @@ class Integrator:
         self._view_key = None     # identity of the arrays behind the cached flat views
         self._view_get = operator.attrgetter(*([f for f, _ in self.evolved] + [r for _, r in self.evolved]
                                                + ["P", "cs"]))
+        # scheme="block": the particles evaluated at an event (1) and their lists (sph.core.block_steps)
+        self._active_mask = np.ones(p.n, np.uint8)
+        self._block_all = True
+        self._sub = (np.zeros(p.n, np.int64), np.zeros(p.n + 1, np.int64), np.zeros(0, np.int32))
+        self._last_lists = None
+        self._blocks = BlockStepper(self, o.block_levels) if self.scheme == "block" else None
         self.fresh = False        # rates are those of the current state (or, leapfrog, of the last evaluation)
         self.n_evaluations = 0
         self.last_dt = 0.0
+        # steps of the global scheme the last step stands for (scheme="block": its block's length in
+        # its smallest step, 2^m; else 1): what a cadence counted in steps follows
+        self.last_substeps = 1
         self.dt_parts = {}
         self._dt_names = [(mod, type(mod).__name__) for mod in self.modules if hasattr(mod, "max_dt")]
 
@@ -723,14 +730,23 @@ class Integrator:
         if self._quiet is not None:
             _quiet_flags(p.sigma_eff, self._quiet)
             quiet = self._quiet
+        if self.av_reconstruction:      # every particle's gradient: the pairs read both ends
+            velocity_gradient(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.h, p.dim, self._gradr)
+        nb = nl.nb
+        if self._blocks is not None and not self._block_all:
+            s_order, s_start, s_nb = self._sub
+            if s_nb.shape[0] < nb.shape[0]:
+                s_nb = np.zeros(nb.shape[0], nb.dtype)
+                self._sub = (s_order, s_start, s_nb)
+            na = int(sub_lists(order, start, nb, self._active_mask, s_order, s_start, s_nb))
+            order, start, nb = s_order[:na], s_start[:na + 1], s_nb
+        self._last_lists = (order, start, nb)
         if self._dissipation:
-            if self.av_reconstruction:
-                velocity_gradient(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.h, p.dim, self._gradr)
-            self._pair(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.sigma_eff, p.R, self.dp,
+            self._pair(order, start, nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.sigma_eff, p.R, self.dp,
                        self.alpha, self.beta, p.drho, p.dv, p.du, p.gradv, self.maxmu, p.u, self._gradr,
                        self.alpha_u, self._mbuf, self._pbuf, quiet)
         else:
-            self._pair(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.sigma_eff, p.R, self.dp,
+            self._pair(order, start, nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.sigma_eff, p.R, self.dp,
                        self.alpha, self.beta, p.drho, p.dv, p.du, p.gradv, self.maxmu, mbuf=self._mbuf,
                        pbuf=self._pbuf, quiet=quiet)
         if self.h_mode == "evolve":
@@ -759,11 +775,12 @@ class Integrator:
         self.dt_parts = parts
         return min(parts.values())
 
-    def particle_timesteps(self) -> np.ndarray:
+    def particle_timesteps(self, out: np.ndarray | None = None) -> np.ndarray:
         """(N,) s: every particle's own step from the current rates, by the three limits of
-        :meth:`timestep` (the modules' limits are global); their minimum is those limits' part of it."""
+        :meth:`timestep` (the modules' limits are global); their minimum is those limits' part of it.
+        ``out``: an (N,) float64 array to fill (nothing allocated)."""
         p = self.p
-        out = np.empty(p.n)
+        out = np.empty(p.n) if out is None else out
         _particle_dt(p.h, p.cs, self.maxmu, p.dv, p.rho, p.drho, self.alpha, self.beta, self._rho_exempt,
                      self.courant, self.accel_courant, self.density_courant, out)
         return out
@@ -781,6 +798,10 @@ class Integrator:
     def _update(self, a):
         ys, y0s, rates = self._views()[:3]
         _axpy_all(ys, y0s, rates, a)
+        self._after_update()
+
+    def _after_update(self):
+        """The rules that follow every update of the evolved fields: density floor, h from rho."""
         if self._rho_floor is not None:
             _clamp_density_floor(self.p.rho, self._rho_floor)
         if self.h_mode == "density":
@@ -800,6 +821,11 @@ class Integrator:
 
     def _step(self, t, t_end):
         p = self.p
+        if self._blocks is not None:
+            dt = self._blocks.step(t, t_end)
+            self.fresh = False
+            self.last_dt = dt
+            return dt
         if not self.fresh:
             self.evaluate(t)
         dt = self.timestep()
@@ -828,17 +854,24 @@ class Integrator:
             if self.h_mode == "density":
                 _h_from_density(p.h, p.m, p.rho, self.eta_h, p.dim)
         # leapfrog: f1 serves as the next step's f0 unless the state is changed below
-        fresh = self.scheme == "leapfrog"
-        if self.h_min > 0 or self.h_max < math.inf:
-            if _clip(p.h, self.h_min, self.h_max):
-                fresh = False
-        for mod in self.modules:
-            mod.finish_step(p, t + dt, dt)
-        if _first_bad_array(self._v[4]) >= 0:
-            self.check_finite(t + dt)
-        self.fresh = fresh
+        clipped = self.end_of_step(t + dt, dt)
+        self.fresh = self.scheme == "leapfrog" and not clipped
         self.last_dt = dt
         return dt
+
+    def end_of_step(self, t: float, dt: float) -> bool:
+        """What follows a completed step at time t (s) of length dt (s): the clip of h, the
+        modules' ``finish_step`` projections and the check of the evolved fields.  Returns whether
+        the clip changed some h."""
+        p = self.p
+        clipped = False
+        if self.h_min > 0 or self.h_max < math.inf:
+            clipped = bool(_clip(p.h, self.h_min, self.h_max))
+        for mod in self.modules:
+            mod.finish_step(p, t, dt)
+        if _first_bad_array(self._v[4]) >= 0:
+            self.check_finite(t)
+        return clipped
 
     def check_finite(self, t: float) -> None:
         """Raise NonFiniteError for the first non-finite evolved value."""

@@ -22,7 +22,7 @@ import numpy as np
 __all__ = ["SolverOptions", "option_names", "markdown_table", "SCHEMES"]
 
 #: time-integration schemes (:mod:`sph.core.integrate`)
-SCHEMES = ("midpoint", "leapfrog")
+SCHEMES = ("midpoint", "leapfrog", "block")
 
 
 def _opt(default, unit, doc):
@@ -52,7 +52,8 @@ class SolverOptions:
     serial_below: int = _opt(20000, "", "particle count below which threads=None means one thread (parallel regions cost more there)")
     density: str = _opt("continuity", "", "'continuity' (solids with free surfaces) or 'summation' (gas dynamics)")
     skip_isolated: bool = _opt(False, "", "particles with no neighbour move ballistically and skip the pair loops and the EOS (exact)")
-    scheme: str = _opt("midpoint", "", "'midpoint' (2 evaluations per step) or 'leapfrog' (kick-drift-kick, 1 evaluation)")
+    scheme: str = _opt("midpoint", "", "'midpoint' (2 evaluations per step), 'leapfrog' (kick-drift-kick, 1 evaluation) or 'block' (the midpoint rule with a power-of-two step per particle)")
+    block_levels: int = _opt(6, "", "scheme='block': bins of the top step at a block's start (it is at most 2^(levels-1) x the smallest step; 1 = the midpoint scheme)")
     av_reconstruction: bool = _opt(False, "", "limited linear velocity reconstruction in the viscosity (hydro only)")
     conductivity: float = _opt(0.0, "1", "alpha_u of the Price (2008) artificial conductivity (hydro only; 0 = off)")
     symmetric: bool | None = _opt(None, "", "pair loop visiting each pair once; None: on one thread and up to 1e5 particles")
@@ -61,6 +62,9 @@ class SolverOptions:
     def __post_init__(self):
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme={self.scheme!r} is not allowed; use one of {', '.join(map(repr, SCHEMES))}")
+        b = self.block_levels
+        if not (isinstance(b, (int, np.integer)) and not isinstance(b, bool) and 1 <= b <= 30):
+            raise ValueError(f"block_levels={b!r} is not allowed; use an integer in 1..30")
         if not isinstance(self.av_reconstruction, (bool, np.bool_)):
             raise ValueError(f"av_reconstruction={self.av_reconstruction!r} is not allowed; it must be a bool")
         c = self.conductivity

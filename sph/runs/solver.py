@@ -59,7 +59,8 @@ gets below 1e-2 rho0 are bit-identical with and without it, so the earlier campa
 No self-gravity acts during the impact (Sect. 3.2): gravity enters through the overburden in
 the fracture criterion and through the bound-aggregate analysis of the final state.
 
-End of the run: every ``check_every`` steps :class:`Probe` reads what the end rule follows
+End of the run: every ``check_every`` steps (under scheme="block" a block counts as the steps of
+its smallest own step it spans, so the checks fall at the global scheme's times) :class:`Probe` reads what the end rule follows
 (``sph.runs.end_rule``, ``EndRule.probe``): the target's bound aggregate (spherical estimate) in
 the gravity regime, the largest intact target fragment otherwise; the runner dict reports the
 probe's kind, its wall time (``probe_time``, s; about 1-2 % of a 5000-particle run,
@@ -237,7 +238,9 @@ def simulate(spec: ImpactSpec, *, snapshots=None, snapshot_every: int = 0, progr
     snapdir = Path(snapshots) if snapshots else None
     if snapdir is not None:
         snapdir.mkdir(parents=True, exist_ok=True)
-    state = {"reason": None, "n_snap": 0}
+    # the end rule's cadence in steps of the smallest step (a block of scheme="block" counts as
+    # the steps it spans, so the checks fall at the same times as with a global step)
+    state = {"reason": None, "n_snap": 0, "substeps": 0, "next_check": k}
     # what a post-processing step needs to judge the remnant (sph.analysis.reaccumulation)
     scene_attrs = {"impact_run_id": spec.run_id, "impact_spec": json.dumps(spec.to_dict()),
                    "impact_target_mass": float(scene.target_mass),
@@ -253,8 +256,10 @@ def simulate(spec: ImpactSpec, *, snapshots=None, snapshot_every: int = 0, progr
     def callback(s):
         if snapdir is not None and snapshot_every and s.steps % snapshot_every == 0:
             snap()
-        if s.steps % k:
+        state["substeps"] += s.integrator.last_substeps
+        if state["substeps"] < state["next_check"]:
             return False
+        state["next_check"] = (state["substeps"] // k + 1) * k
         d_mean, v_lr, m_lr = probe(s.p)
         state["reason"] = monitor.update(s.t - t_contact, d_mean, v_lr, m_lr)
         return state["reason"] is not None
