@@ -37,9 +37,10 @@ the block lands on the requested end time like a global step.
 
 Wake-up (Saitoh & Makino 2009).  A particle in a long step does not see a shock that reaches its
 neighbours until its next event.  When a particle starts a step in bin k, each neighbour in a bin
-below k - 2 (a step more than 4x longer) is woken: at the next event its step ends at its
-predicted state y0 + (T - t0) f (first order over that one shortened step) and it starts a new
-step there, in a bin the rules above allow.
+below k - 2 (a step more than 4x longer) is woken: its step ends at the first time after the
+event on the grid of bin k - 1 (unless it ends before that anyway), at its predicted state
+y0 + (T - t0) f (first order over that one shortened step), and it starts a new step there, in a
+bin the rules above allow.
 
 Synchronisation.  Every particle's step ends at the block's end (the bins nest), so the
 integrator's step is a block: outputs, checkpoints and the end rule fall on synchronised states,
@@ -180,10 +181,20 @@ def _own_bins(T, dt_own, dt_top, role, all_start, bins, length, t0, phase, woken
     return deepest
 
 
+@njit(cache=True, inline="always")
+def _within_support(x, h, i, j):
+    """|x_i - x_j| < h_i + h_j: j is a neighbour of i (a list may hold more, sph.core.neighbours)."""
+    r2 = 0.0
+    for d in range(x.shape[1]):
+        r2 += (x[i, d] - x[j, d]) ** 2
+    s = h[i] + h[j]
+    return r2 < s * s
+
+
 @njit(cache=True)
-def _limit_bins(order, start, nb, T, role, all_start, bins, length):
-    """Limiter over the lists of the particles starting a step: k_i >= max_j k_j - 1 (the nesting
-    rule holds for any deeper bin).  Returns the number of bins changed."""
+def _limit_bins(order, start, nb, x, h, T, role, all_start, bins, length):
+    """Limiter over the neighbours of the particles starting a step: k_i >= max_j k_j - 1 (the
+    nesting rule holds for any deeper bin).  Returns the number of bins changed."""
     changed = 0
     for kk in range(order.shape[0]):
         i = order[kk]
@@ -192,7 +203,7 @@ def _limit_bins(order, start, nb, T, role, all_start, bins, length):
         need = bins[i]
         for idx in range(start[kk], start[kk + 1]):
             j = nb[idx]
-            if bins[j] - 1 > need:
+            if bins[j] - 1 > need and _within_support(x, h, i, j):
                 need = bins[j] - 1
         if need > bins[i]:
             bins[i] = need
@@ -203,7 +214,7 @@ def _limit_bins(order, start, nb, T, role, all_start, bins, length):
 
 
 @njit(cache=True)
-def _wake(order, start, nb, T, role, bins, t0, length, woken):
+def _wake(order, start, nb, x, h, T, role, bins, t0, length, woken):
     """Neighbours j of a particle i starting a step at tick T whose bin is more than 2 above k_i
     (a step more than 4x longer) are woken: their step ends at the first tick after T on the grid
     of bin k_i - 1 (so that they can start a step there in a bin the limiter allows), unless it
@@ -215,7 +226,7 @@ def _wake(order, start, nb, T, role, bins, t0, length, woken):
             continue
         for idx in range(start[kk], start[kk + 1]):
             j = nb[idx]
-            if role[j] < _END and bins[j] < bins[i] - 2:
+            if role[j] < _END and bins[j] < bins[i] - 2 and _within_support(x, h, i, j):
                 g = TICKS_PER_BLOCK >> (bins[i] - 1)
                 at = (T // g + 1) * g
                 if at < t0[j] + length[j] and (woken[j] == 0 or at < woken[j]):
@@ -370,7 +381,7 @@ class BlockStepper:
                             self.woken)
         order, start, nb = integ._last_lists
         for _ in range(self.levels + 1):
-            if not _limit_bins(order, start, nb, T, self.role, True, self.bins, self.length):
+            if not _limit_bins(order, start, nb, p.x, p.h, T, self.role, True, self.bins, self.length):
                 break
         deepest = max(deepest, int(self.bins.max()))
         self._check_depth(deepest, t)
@@ -395,10 +406,10 @@ class BlockStepper:
                 d = _own_bins(T, own, dt_top, self.role, False, self.bins, self.length, self.t0, self.phase,
                               self.woken)
                 order, start, nb = integ._last_lists
-                _limit_bins(order, start, nb, T, self.role, False, self.bins, self.length)
+                _limit_bins(order, start, nb, p.x, p.h, T, self.role, False, self.bins, self.length)
                 self._check_depth(max(d, int(self.bins.max())), t_ev)
                 self.deepest_bin = max(self.deepest_bin, int(self.bins.max()))
-                self.n_woken += int(_wake(order, start, nb, T, self.role, self.bins, self.t0, self.length, self.woken))
+                self.n_woken += int(_wake(order, start, nb, p.x, p.h, T, self.role, self.bins, self.t0, self.length, self.woken))
         return dt_top
 
     @staticmethod

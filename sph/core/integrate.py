@@ -1,4 +1,4 @@
-"""Time integration: two second-order schemes with an adaptive step.
+"""Time integration: three second-order schemes with an adaptive step.
 
 State y = (x, v, rho, u, h and every field the modules declare in ``evolved``), rates f evaluated
 by :meth:`Integrator.evaluate` (f_x = v, f_v = a = dv/dt, ...).
@@ -34,6 +34,11 @@ predicted state: both schemes evaluate the stress at a predicted state that may 
 surface by O(dt dS/dt) and project after the step.  Clamped particles keep their velocity in
 both schemes (dv = 0).  With h_mode="density" h is recomputed from rho after the prediction and
 after the final kick.
+
+scheme="block": the midpoint rule with a power-of-two step per particle; only the particles at
+an event are evaluated, the others are predicted along their current slope
+(:mod:`sph.core.block_steps`, which states its rules).  With one level it is scheme="midpoint"
+bit for bit (with the gather pair loop, which it always uses).
 
 Time step:
 
@@ -173,6 +178,16 @@ def _dh_evolve(h, rho, drho, dim, dh):
 def _h_from_density(h, m, rho, eta, dim):
     for i in range(h.shape[0]):
         h[i] = eta * (m[i] / rho[i]) ** (1.0 / dim)
+
+
+@njit(cache=True)
+def _raise_small_h(h, reach, out):
+    """out_i = (1 + reach) h_i where h_i < max(h) / 2, else h_i (cm)."""
+    hmax = 0.0
+    for i in range(h.shape[0]):
+        hmax = max(hmax, h[i])
+    for i in range(h.shape[0]):
+        out[i] = (1.0 + reach) * h[i] if h[i] < 0.5 * hmax else h[i]
 
 
 @njit(cache=True)
@@ -610,6 +625,11 @@ class Integrator:
         self.h_mode, self.eta_h = o.h_mode, float(o.eta_h)
         self.h_min, self.h_max, self.dt_max = float(o.h_min), float(o.h_max), float(o.dt_max)
         self.nl = NeighbourList(p.n, p.dim, skin=o.skin, half=self.half_list)
+        # the list's reach of small particles (h below half the largest): they trigger the rebuilds
+        # when they move fast (a strength-regime projectile), and a wider reach spaces them out
+        self.small_h_reach = float(o.small_h_reach if o.small_h_reach is not None
+                                   else (1.0 if self.scheme == "block" else 0.0))
+        self._h_list = np.zeros(p.n if self.small_h_reach > 0 else 0)
         self.maxmu = np.zeros(p.n)
         self.fixed_idx = np.flatnonzero(p.fixed).astype(np.int64)
         self.skip_isolated = bool(o.skip_isolated)
@@ -690,9 +710,9 @@ class Integrator:
         if self.skip_isolated:
             rebuilt = (not nl.valid) or bool(needs_rebuild_shares(p.x, p.h, nl.x_build, nl.h_build, self._lim))
             if rebuilt:
-                nl.build(p.x, p.h)
+                nl.build(p.x, self._list_h())
         else:
-            rebuilt = nl.update(p.x, p.h)
+            rebuilt = nl.update(p.x, p.h, self._list_h() if self.small_h_reach > 0 else None)
         order, start = nl.order, nl.start
         if self.skip_isolated:
             if rebuilt:
@@ -762,6 +782,15 @@ class Integrator:
         self.n_evaluations += 1
         if _first_bad_array(self._views()[3]) >= 0:
             self._check(self._checked_after_eval, t)
+
+    def _list_h(self):
+        """The h the neighbour list is built with: p.h, or with ``small_h_reach`` the h of the
+        particles below half the largest h raised by that fraction (sph.core.neighbours,
+        NeighbourList.update: a list so built stays valid for a longer displacement of them)."""
+        if self.small_h_reach <= 0:
+            return self.p.h
+        _raise_small_h(self.p.h, self.small_h_reach, self._h_list)
+        return self._h_list
 
     def timestep(self) -> float:
         """dt (s) from the current rates (call after :meth:`evaluate`)."""

@@ -741,10 +741,17 @@ class NeighbourList:
         self.n_builds += 1
         self.valid = True
 
-    def update(self, x, h) -> bool:
-        """Rebuild if the skin criterion is violated (or never built); return True if rebuilt."""
+    def update(self, x, h, h_list=None) -> bool:
+        """Rebuild if the skin criterion is violated (or never built); return True if rebuilt.
+
+        ``h_list`` (cm, >= h; default h): the h the list is built with.  A particle built with
+        h_list_i = h_i + delta_i keeps the criterion |x_i - x_i(build)| + h_i - h_list_i(build) <=
+        skin h_list_i(build) with its true h: the argument of the module docstring with h_list at
+        the build shows that no pair within the true support h_i + h_j is missed, and the particle
+        may move skin h_i + (1 + skin) delta_i before a rebuild (the pairs it gains beyond its
+        support are skipped by the pair loops)."""
         if (not self.valid) or needs_rebuild(x, h, self.x_build, self.h_build, self.skin):
-            self.build(x, h)
+            self.build(x, h if h_list is None else h_list)
             return True
         return False
 

@@ -53,6 +53,7 @@ class SolverOptions:
     density: str = _opt("continuity", "", "'continuity' (solids with free surfaces) or 'summation' (gas dynamics)")
     skip_isolated: bool = _opt(False, "", "particles with no neighbour move ballistically and skip the pair loops and the EOS (exact)")
     scheme: str = _opt("midpoint", "", "'midpoint' (2 evaluations per step), 'leapfrog' (kick-drift-kick, 1 evaluation) or 'block' (the midpoint rule with a power-of-two step per particle)")
+    small_h_reach: float | None = _opt(None, "1", "the neighbour list is built with the h of particles below half the largest h raised by this fraction, so their motion triggers fewer rebuilds (exact to round-off); None: 1 with scheme='block', else 0")
     block_levels: int = _opt(6, "", "scheme='block': bins of the top step at a block's start (it is at most 2^(levels-1) x the smallest step; 1 = the midpoint scheme)")
     av_reconstruction: bool = _opt(False, "", "limited linear velocity reconstruction in the viscosity (hydro only)")
     conductivity: float = _opt(0.0, "1", "alpha_u of the Price (2008) artificial conductivity (hydro only; 0 = off)")
@@ -62,6 +63,9 @@ class SolverOptions:
     def __post_init__(self):
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme={self.scheme!r} is not allowed; use one of {', '.join(map(repr, SCHEMES))}")
+        r = self.small_h_reach
+        if r is not None and not (isinstance(r, (int, float)) and not isinstance(r, bool) and 0.0 <= r <= 2.0):
+            raise ValueError(f"small_h_reach={r!r} is not allowed; use None or a number in [0, 2]")
         b = self.block_levels
         if not (isinstance(b, (int, np.integer)) and not isinstance(b, bool) and 1 <= b <= 30):
             raise ValueError(f"block_levels={b!r} is not allowed; use an integer in 1..30")

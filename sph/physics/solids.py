@@ -26,8 +26,8 @@ import numpy as np
 from qdstar.tables import material as _table_material
 
 from sph.physics.artificial_stress import artificial_stress_tensor
-from sph.physics.fracture.damage import (FractureParams, assign_body_flaws, damage_cap, damage_max_dt, damage_rates,
-                     effective_stress_dcube)
+from sph.physics.fracture.damage import (FractureParams, assign_body_flaws, damage_cap, damage_max_dt,
+                                         damage_particle_max_dt, damage_rates, effective_stress_dcube)
 from sph.physics.strength import YIELD_RETURNS, deviatoric_stress_rate, remove_below_density, von_mises_return
 
 __all__ = ["SolidMaterial", "Strength", "Fracture", "ArtificialStress", "solid_modules", "flaw_particles"]
@@ -220,6 +220,10 @@ class Fracture(_Timed):
 
     def max_dt(self, p):
         return float(damage_max_dt(p.ddcube, self.params.dt_factor))
+
+    def particle_max_dt(self, p, out):
+        """Each particle's damage limit (s) into ``out`` (scheme="block"; their minimum is max_dt)."""
+        damage_particle_max_dt(p.ddcube, self.params.dt_factor, out)
 
     def finish_step(self, p, t, dt):
         t0 = self._tic()

@@ -34,7 +34,7 @@ def _impact(options, n_target=600, n_impactor=40):
 
 def test_one_level_is_the_midpoint_scheme_bit_for_bit():
     a = _impact((("scheme", "midpoint"), ("symmetric", False)))
-    b = _impact((("scheme", "block"), ("block_levels", 1)))
+    b = _impact((("scheme", "block"), ("block_levels", 1), ("small_h_reach", 0.0)))
     for sim in (a, b):
         sim.run(1e9, progress=False, max_steps=80)
     assert a.t == b.t and a.integrator.n_evaluations == b.integrator.n_evaluations
@@ -42,6 +42,35 @@ def test_one_level_is_the_midpoint_scheme_bit_for_bit():
         assert np.array_equal(getattr(a.p, name), getattr(b.p, name)), name
     assert np.abs(a.p.S).max() > 0 and a.p.damage.max() > 0       # the waves and the damage started
     assert b.integrator._blocks.particle_evaluations == 160 * b.p.n
+
+
+def test_small_particle_reach_changes_rebuilds_not_results():
+    """Lists built with the projectile's h doubled (small_h_reach = 1) are rebuilt less often; the
+    sums add the same terms, so the states agree to round-off (the rebuilds fall at other steps,
+    which reorders them)."""
+    a = _impact((("small_h_reach", 0.0),))
+    b = _impact((("small_h_reach", 1.0),))
+    for sim in (a, b):
+        sim.run(1e9, progress=False, max_steps=80)
+    assert b.integrator.nl.n_builds < 0.7 * a.integrator.nl.n_builds
+    assert a.t == pytest.approx(b.t, rel=1e-12)
+    for name in ("x", "v", "rho", "u", "S", "dcube"):
+        va, vb = getattr(a.p, name), getattr(b.p, name)
+        assert np.allclose(va, vb, rtol=1e-9, atol=1e-12 * np.abs(va).max()), name
+
+
+def test_no_pair_within_the_support_is_missed_with_the_small_particle_reach():
+    """At every evaluation of a block-scheme impact through the contact (the projectile's fast
+    small particles built with twice their h), every pair with r < h_i + h_j is in the list."""
+    from test_ballistic import _CheckList
+
+    sim = _impact((("scheme", "block"), ("small_h_reach", 1.0)))
+    chk = _CheckList()
+    chk.setup(sim.p, sim.integrator)
+    sim.integrator.modules.append(chk)
+    sim.run(1e9, progress=False, max_steps=12)
+    assert sim.integrator.small_h_reach == 1.0 and chk.n_checked > 50
+    assert np.abs(sim.p.S).max() > 0
 
 
 def _sedov(**kw):
@@ -137,12 +166,18 @@ def test_bins_nest_limit_and_wake():
     # the smallest k with 2^-k <= dt_i
     assert bins.tolist() == [0, 2, 3, 0] and deepest == 3
     assert length.tolist() == [TICKS_PER_BLOCK, TICKS_PER_BLOCK >> 2, TICKS_PER_BLOCK >> 3, TICKS_PER_BLOCK]
-    # limiter: particle 0's neighbour 2 is in bin 3, so 0 goes to bin 2; 3's neighbour 0 (now 2): bin 1
+    # limiter: particle 0's neighbour 2 is in bin 3, so 0 goes to bin 2; 3's neighbour 0 (now 2): bin 1;
+    # particle 1 (bin 2) is in 0's list but beyond h_0 + h_1: a list entry, not a neighbour
+    x = np.array([[0.0, 0, 0], [5.0, 0, 0], [0.5, 0, 0], [1.0, 0, 0]])
+    h = np.ones(n)
     order = np.array([0, 3], np.int64)
-    start = np.array([0, 1, 2], np.int64)
-    nb = np.array([2, 0], np.int32)
-    assert _limit_bins(order, start, nb, T, role, True, bins, length) == 2
+    start = np.array([0, 2, 3], np.int64)
+    nb = np.array([2, 1, 0], np.int32)
+    assert _limit_bins(order, start, nb, x, h, T, role, True, bins, length) == 2
     assert bins.tolist() == [2, 2, 3, 1]
+    bins[1] = 9
+    assert _limit_bins(order, start, nb, x, h, T, role, True, bins, length) == 0 and bins[0] == 2
+    bins[1] = 2
     # nesting: at the middle of a bin-1 step a particle can only start in bin >= 2
     role[:] = _IDLE
     role[3] = _END
@@ -160,9 +195,12 @@ def test_bins_nest_limit_and_wake():
     woken[:] = 0
     Tw = 3 * (TICKS_PER_BLOCK >> 6)
     order = np.array([1], np.int64)
-    start = np.array([0, 1], np.int64)
-    nb = np.array([0], np.int32)
-    assert _wake(order, start, nb, Tw, role, bins, t0, length, woken) == 1
+    start = np.array([0, 2], np.int64)
+    nb = np.array([0, 3], np.int32)
+    x[1] = [0.3, 0, 0]              # 0 is within support of 1, 3 (at 1.0, h 0.1) is not
+    h[3] = 0.1
+    h[1] = 0.5
+    assert _wake(order, start, nb, x, h, Tw, role, bins, t0, length, woken) == 1 and woken[3] == 0
     g = TICKS_PER_BLOCK >> 4
     assert woken[0] == g and woken[0] > Tw
     # ... and that is the next event, at which particle 0's step ends

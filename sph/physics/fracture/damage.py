@@ -352,6 +352,14 @@ def damage_cap(dcube, n_active, flaw_start, apply_cap, damage, ddcube=None):
 
 
 @njit(cache=True)
+def damage_particle_max_dt(ddcube, dt_factor, out):
+    """out_i = dt_factor / d(D_i^(1/3))/dt (s), inf where D_i does not grow: each particle's part of
+    :func:`damage_max_dt` (their minimum), for individual time steps."""
+    for i in range(ddcube.shape[0]):
+        out[i] = dt_factor / ddcube[i] if ddcube[i] > 0.0 else np.inf
+
+
+@njit(cache=True)
 def damage_max_dt(ddcube, dt_factor):
     """Time-step limit (s): dt_factor / max(d(D^(1/3))/dt); inf when nothing grows."""
     mx = 0.0
