@@ -15,8 +15,9 @@ two events, like the global midpoint scheme (:mod:`sph.core.integrate`):
     end    (t0 + Delta):    y1_i = y0_i + Delta fh_i, then the modules' projections
 
 and the end is the next step's start.  At an event time T the particles at an event are
-evaluated (the gather pair loop over their lists only; the EOS, the modules' prepare and rates
-run on every particle, as they are per-particle); every other particle j is predicted along its
+evaluated: the gather pair loop over their lists only, the EOS of them and of their list
+neighbours, the modules' rates of them (``Integrator.rate_subset``; the modules' prepare runs on
+every particle); every other particle j is predicted along its
 current slope, y_j = y0_j + (T - t0_j) f_j with f_j = f0_j before its middle and fh_j after it
 (second order at its own events, exact at its end), so the active particles see their
 neighbours at the event time.
@@ -62,7 +63,7 @@ from numba import njit
 
 from sph.core.errors import NonFiniteError
 
-__all__ = ["BlockStepper", "sub_lists", "TICKS_PER_BLOCK", "MAX_BIN"]
+__all__ = ["BlockStepper", "needed_particles", "sub_lists", "TICKS_PER_BLOCK", "MAX_BIN"]
 
 #: ticks in a block (2^41: bins down to Delta_top / 2^40 keep integer events)
 TICKS_PER_BLOCK = np.int64(1) << np.int64(41)
@@ -143,12 +144,14 @@ def _store(ys, y0s, rates, f0s, fhs, role, starting):
 
 
 @njit(cache=True)
-def _mark_active(role, active):
-    """active_i = 1 for the particles evaluated at this event (middle, end, woken)."""
+def _mark_active(role, active, idx):
+    """active_i = 1 for the particles evaluated at this event (middle, end, woken), their indices
+    in idx[:n]; returns n."""
     n = 0
     for i in range(role.shape[0]):
         if role[i] != _IDLE:
             active[i] = 1
+            idx[n] = i
             n += 1
         else:
             active[i] = 0
@@ -275,6 +278,27 @@ def sub_lists(order, start, nb, active, s_order, s_start, s_nb):
 
 
 @njit(cache=True)
+def needed_particles(order, start, nb, idx, stamp, mark, out):
+    """The particles idx and every entry of the lists (order, start, nb) once, into out[:n]
+    (mark_i = stamp once taken; stamp is new for every call); returns n."""
+    n = 0
+    for q in range(idx.shape[0]):
+        i = idx[q]
+        if mark[i] != stamp:
+            mark[i] = stamp
+            out[n] = i
+            n += 1
+    for kk in range(order.shape[0]):
+        for e in range(start[kk], start[kk + 1]):
+            j = nb[e]
+            if mark[j] != stamp:
+                mark[j] = stamp
+                out[n] = j
+                n += 1
+    return n
+
+
+@njit(cache=True)
 def _merge_limit(out, lim):
     for i in range(out.shape[0]):
         if lim[i] < out[i]:
@@ -305,6 +329,7 @@ class BlockStepper:
         self.dt_own = np.zeros(n)
         self._lim = np.zeros(n)
         self.active = integrator._active_mask
+        self._idx = np.zeros(n, np.int64)
         self._f0 = {r: np.empty_like(getattr(p, r)) for _, r in integrator.evolved}
         self._fh = {r: np.empty_like(getattr(p, r)) for _, r in integrator.evolved}
         self._key = None
@@ -324,12 +349,12 @@ class BlockStepper:
             self._key = key
         return ys, y0s, rates, self._s[0], self._s[1]
 
-    def own_timesteps(self) -> np.ndarray:
-        """dt_i (s) of every particle from the current rates: the integrator's three limits, the
-        modules' per-particle limits (their global ones where they have none) and dt_max."""
+    def own_timesteps(self, idx=None) -> np.ndarray:
+        """dt_i (s) from the current rates of every particle (or of idx): the integrator's three
+        limits, the modules' per-particle limits (their global ones where they have none), dt_max."""
         integ = self.integ
         p = integ.p
-        out = integ.particle_timesteps(self.dt_own)
+        out = integ.particle_timesteps(self.dt_own, idx)
         cap = integ.dt_max
         for mod, _ in integ._dt_names:
             if hasattr(mod, "particle_max_dt"):
@@ -346,9 +371,13 @@ class BlockStepper:
         integ._block_all = all_active
         if all_active:
             n_act = self.active.shape[0]
+            integ.rate_subset = None
         else:
-            n_act = int(_mark_active(self.role, self.active))
+            n_act = int(_mark_active(self.role, self.active, self._idx))
+            integ.rate_subset = self._idx[:n_act]
+        self._n_act = n_act
         integ.evaluate(t)
+        integ.rate_subset = None
         self.particle_evaluations += n_act
 
     def step(self, t: float, t_end: float) -> float:
@@ -402,7 +431,7 @@ class BlockStepper:
             _store(ys, y0s, rates, f0s, fhs, self.role, 0)
             _after_middle(self.role, self.phase)
             if n_end:
-                own = self.own_timesteps()
+                own = self.own_timesteps(self._idx[:self._n_act])
                 d = _own_bins(T, own, dt_top, self.role, False, self.bins, self.length, self.t0, self.phase,
                               self.woken)
                 order, start, nb = integ._last_lists

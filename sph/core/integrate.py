@@ -117,7 +117,7 @@ import numpy as np
 from numba import njit, prange
 
 from sph.physics.eos import eos_all, pack, pressure_sound_speed
-from sph.core.block_steps import BlockStepper, sub_lists
+from sph.core.block_steps import BlockStepper, needed_particles, sub_lists
 from sph.core.errors import NonFiniteError
 from sph.core.pair_loops import density_summation, pair_loop, zero_rates
 from sph.core.neighbours import NeighbourList, needs_rebuild_shares
@@ -133,7 +133,9 @@ class Module:
     """No-op physics module (base class / documentation of the plug-in API).
 
     ``evolved``: dict field -> rate (attributes of the Particles object; the rate array is
-    allocated by the integrator if missing).  Hooks receive the Particles object ``p``.
+    allocated by the integrator if missing).  Hooks receive the Particles object ``p``.  In
+    ``rates`` a module may compute only the particles of ``integrator.rate_subset`` (an int64 index
+    array, or None for all): under scheme="block" the rates of the others are not used.
     """
 
     evolved: dict = {}
@@ -451,9 +453,14 @@ def _dt_limits(h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt):
 
 
 @njit(cache=True)
-def _particle_dt(h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt, c_c, c_a, c_r, out):
-    """out[i] = min(c_c t1, c_a t2, c_r t3) of particle i's own limits (:func:`_own_limits`), s."""
-    for i in range(h.shape[0]):
+def _particle_dt(h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt, c_c, c_a, c_r, out, idx=None):
+    """out[i] = min(c_c t1, c_a t2, c_r t3) of particle i's own limits (:func:`_own_limits`), s;
+    for the particles idx only (None: all)."""
+    n = h.shape[0] if idx is None else idx.shape[0]
+    for q in range(n):
+        i = q
+        if idx is not None:
+            i = idx[q]
         t1, t2, t3 = _own_limits(i, h, cs, maxmu, dv, rho, drho, alpha, beta, rho_exempt)
         out[i] = min(c_c * t1, min(c_a * t2, c_r * t3))
 
@@ -673,6 +680,10 @@ class Integrator:
                                                + ["P", "cs"]))
         # scheme="block": the particles evaluated at an event (1) and their lists (sph.core.block_steps)
         self._active_mask = np.ones(p.n, np.uint8)
+        self.rate_subset = None       # the particles whose rates are used (None: all), see Module
+        self._need_mark = np.zeros(p.n, np.int64)     # event stamp of the particles whose EOS is needed
+        self._need_idx = np.zeros(p.n, np.int64)
+        self._stamp = 0
         self._block_all = True
         self._sub = (np.zeros(p.n, np.int64), np.zeros(p.n + 1, np.int64), np.zeros(0, np.int32))
         self._last_lists = None
@@ -729,9 +740,30 @@ class Integrator:
                     dnn = self._lim[:0]
                 _isolated_limits(nl.h_build, nl.skin, iso, dnn, float(nl.h_build.max()), self._lim)
             order, start = self._act[0], self._act[1]
+        full_order, full_start, nb = order, start, nl.nb
+        eos_idx = self._act[2]
+        if self._blocks is not None and not self._block_all:
+            # the active particles' lists, and the EOS of them and their neighbours only
+            s_order, s_start, s_nb = self._sub
+            if s_nb.shape[0] < nb.shape[0]:
+                s_nb = np.zeros(nb.shape[0], nb.dtype)
+                self._sub = (s_order, s_start, s_nb)
+            na = int(sub_lists(order, start, nb, self._active_mask, s_order, s_start, s_nb))
+            order, start, nb = s_order[:na], s_start[:na + 1], s_nb
+            self._stamp += 1
+            nn = int(needed_particles(order, start, nb, self.rate_subset, self._stamp, self._need_mark,
+                                      self._need_idx))
+            eos_idx = self._need_idx[:nn]
+        self._last_lists = (order, start, nb)
         if self.density == "summation":     # an isolated particle's own term depends on its h
             density_summation(nl.order, nl.start, nl.nb, p.x, p.m, p.h, p.dim, p.rho)
-        if self.skip_isolated:
+        if eos_idx is not self._act[2]:
+            _eos_skip(eos_idx, eos_idx[:0], p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs,
+                      self._rho_e, self._u_e)
+            if self.skip_isolated:
+                zero_rates(self._act[3], p.drho, p.dv, p.du, self.maxmu,
+                           p.gradv if self.solid else p.gradv[:0])
+        elif self.skip_isolated:
             _eos_skip(self._act[2], self._act[3], p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs,
                       self._rho_e, self._u_e)
             zero_rates(self._act[3], p.drho, p.dv, p.du, self.maxmu,
@@ -751,16 +783,7 @@ class Integrator:
             _quiet_flags(p.sigma_eff, self._quiet)
             quiet = self._quiet
         if self.av_reconstruction:      # every particle's gradient: the pairs read both ends
-            velocity_gradient(order, start, nl.nb, p.x, p.v, p.m, p.rho, p.h, p.dim, self._gradr)
-        nb = nl.nb
-        if self._blocks is not None and not self._block_all:
-            s_order, s_start, s_nb = self._sub
-            if s_nb.shape[0] < nb.shape[0]:
-                s_nb = np.zeros(nb.shape[0], nb.dtype)
-                self._sub = (s_order, s_start, s_nb)
-            na = int(sub_lists(order, start, nb, self._active_mask, s_order, s_start, s_nb))
-            order, start, nb = s_order[:na], s_start[:na + 1], s_nb
-        self._last_lists = (order, start, nb)
+            velocity_gradient(full_order, full_start, nl.nb, p.x, p.v, p.m, p.rho, p.h, p.dim, self._gradr)
         if self._dissipation:
             self._pair(order, start, nb, p.x, p.v, p.m, p.rho, p.P, p.cs, p.h, p.sigma_eff, p.R, self.dp,
                        self.alpha, self.beta, p.drho, p.dv, p.du, p.gradv, self.maxmu, p.u, self._gradr,
@@ -804,14 +827,14 @@ class Integrator:
         self.dt_parts = parts
         return min(parts.values())
 
-    def particle_timesteps(self, out: np.ndarray | None = None) -> np.ndarray:
+    def particle_timesteps(self, out: np.ndarray | None = None, idx: np.ndarray | None = None) -> np.ndarray:
         """(N,) s: every particle's own step from the current rates, by the three limits of
         :meth:`timestep` (the modules' limits are global); their minimum is those limits' part of it.
-        ``out``: an (N,) float64 array to fill (nothing allocated)."""
+        ``out``: an (N,) float64 array to fill (nothing allocated); ``idx``: only these particles."""
         p = self.p
         out = np.empty(p.n) if out is None else out
         _particle_dt(p.h, p.cs, self.maxmu, p.dv, p.rho, p.drho, self.alpha, self.beta, self._rho_exempt,
-                     self.courant, self.accel_courant, self.density_courant, out)
+                     self.courant, self.accel_courant, self.density_courant, out, idx)
         return out
 
     def invalidate(self) -> None:

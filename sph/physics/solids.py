@@ -101,6 +101,13 @@ class _Timed:
         self.seconds[key] = self.seconds.get(key, 0.0) + time.perf_counter() - t0
 
 
+def _subset(module):
+    """The particles whose rates the module's integrator will use (``Integrator.rate_subset``:
+    None = all; the block scheme's active ones)."""
+    integ = getattr(module, "_integ", None)
+    return None if integ is None else integ.rate_subset
+
+
 class Strength(_Timed):
     """Hooke's law + Jaumann rate (rates) and von Mises return with melt softening (finish_step).
 
@@ -135,6 +142,7 @@ class Strength(_Timed):
 
     def setup(self, p, integrator=None):
         _check_particles(p, len(self.materials), "Strength")
+        self._integ = integrator
         p.add_array("dS", (3, 3), "f8", "dyn cm-2 s-1", "deviatoric stress rate", kind="rate")
         self._yielded = np.zeros(p.n, dtype=np.int8)
 
@@ -143,7 +151,7 @@ class Strength(_Timed):
 
     def rates(self, p, t):
         t0 = self._tic()
-        deviatoric_stress_rate(p.gradv, p.S, self.mu, p.mat, p.dS)
+        deviatoric_stress_rate(p.gradv, p.S, self.mu, p.mat, p.dS, _subset(self))
         if self.rho_limit > 0.0:
             remove_below_density(p.S, p.dS, p.rho, self.rho_cut, p.mat)
         self._toc("rates", t0)
@@ -187,6 +195,7 @@ class Fracture(_Timed):
 
     def setup(self, p, integrator=None):
         _check_particles(p, len(self.materials), "Fracture")
+        self._integ = integrator
         if p.flaw_start.shape != (p.n + 1,):
             raise ValueError("Fracture: Particles.flaw_start must have N+1 entries (use p.set_flaws)")
         fresh = "dcube" not in p.specs  # a restarted run keeps its checkpointed D^(1/3) bit for bit
@@ -215,7 +224,7 @@ class Fracture(_Timed):
         pr = self.params
         damage_rates(p.sigma_eff, self._pl, p.dcube, p.mat, self.E, self.mu, p.cs, p.rho, p.h,
                      p.flaw_start, p.flaw_eps, p.n_active, pr.growth_code, pr.rs_factor, pr.cg_factor,
-                     p.ddcube, p.strain, pr.keeps_rate_past_cap)
+                     p.ddcube, p.strain, pr.keeps_rate_past_cap, _subset(self))
         self._toc("rates", t0)
 
     def max_dt(self, p):

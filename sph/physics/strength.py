@@ -41,36 +41,45 @@ YIELD_RETURNS = ("radial", "ba94")
 __all__ = ["YIELD_RETURNS", "deviatoric_stress_rate", "von_mises_return", "yield_stress", "j2", "remove_below_density"]
 
 
+@njit(cache=True, inline="always")
+def _stress_rate_one(i, gradv, S, mu_mat, mat, dS):
+    mu = mu_mat[mat[i]]
+    if mu == 0.0:
+        for a in range(3):
+            for b in range(3):
+                dS[i, a, b] = 0.0
+        return
+    g = gradv[i]
+    s = S[i]
+    tr3 = (g[0, 0] + g[1, 1] + g[2, 2]) / 3.0
+    for a in range(3):
+        for b in range(a, 3):
+            e = 0.5 * (g[a, b] + g[b, a])
+            if a == b:
+                e -= tr3
+            # (R S - S R)_ab with R_ck = (g_ck - g_kc)/2
+            rot = 0.0
+            for c in range(3):
+                rot += 0.5 * (g[a, c] - g[c, a]) * s[c, b] - s[a, c] * 0.5 * (g[c, b] - g[b, c])
+            val = 2.0 * mu * e + rot
+            dS[i, a, b] = val
+            dS[i, b, a] = val
+
+
 @njit(cache=True, parallel=True)
-def deviatoric_stress_rate(gradv, S, mu_mat, mat, dS):
+def deviatoric_stress_rate(gradv, S, mu_mat, mat, dS, idx=None):
     """Fill ``dS (N,3,3)`` (dyn cm^-2 s^-1) from Hooke's law with the Jaumann rate.
 
     gradv (N,3,3) s^-1 (dv_a/dx_b); S (N,3,3) dyn/cm^2; mu_mat (n_mat,) shear modulus dyn/cm^2 per
     material; mat (N,) int32 material index.  Particles whose material has mu = 0 get dS = 0.
+    idx : int64 indices of the particles to compute (None: all; the block scheme's active ones).
     """
-    n = S.shape[0]
-    for i in prange(n):
-        mu = mu_mat[mat[i]]
-        if mu == 0.0:
-            for a in range(3):
-                for b in range(3):
-                    dS[i, a, b] = 0.0
-            continue
-        g = gradv[i]
-        s = S[i]
-        tr3 = (g[0, 0] + g[1, 1] + g[2, 2]) / 3.0
-        for a in range(3):
-            for b in range(a, 3):
-                e = 0.5 * (g[a, b] + g[b, a])
-                if a == b:
-                    e -= tr3
-                # (R S - S R)_ab with R_ck = (g_ck - g_kc)/2
-                rot = 0.0
-                for c in range(3):
-                    rot += 0.5 * (g[a, c] - g[c, a]) * s[c, b] - s[a, c] * 0.5 * (g[c, b] - g[b, c])
-                val = 2.0 * mu * e + rot
-                dS[i, a, b] = val
-                dS[i, b, a] = val
+    if idx is None:
+        for i in prange(S.shape[0]):
+            _stress_rate_one(i, gradv, S, mu_mat, mat, dS)
+    else:
+        for q in prange(idx.shape[0]):
+            _stress_rate_one(idx[q], gradv, S, mu_mat, mat, dS)
 
 
 @njit(cache=True, inline="always")

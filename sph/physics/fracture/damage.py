@@ -270,10 +270,55 @@ def _cap_cube(n_active, ntot):
     return (n_active / ntot) ** (1.0 / 3.0)
 
 
+@njit(cache=True, inline="always")
+def _damage_rate_one(i, sigma_eff, P_lith, have_pl, dcube, mat, E_mat, mu_mat, cs, rho, h, flaw_start, flaw_eps,
+                     n_active, growth_code, rs_factor, cg_factor, ddcube, strain, keep_past_cap):
+    k = mat[i]
+    E = E_mat[k]
+    lo = flaw_start[i]
+    hi = flaw_start[i + 1]
+    ntot = hi - lo
+    if E <= 0.0 or ntot == 0:
+        ddcube[i] = 0.0
+        strain[i] = 0.0
+        return
+    dc = dcube[i]
+    na0 = n_active[i]
+    cap3 = _cap_cube(na0, ntot)
+    if keep_past_cap and dc > cap3:
+        return
+    ddcube[i] = 0.0
+    strain[i] = 0.0
+    D = dc * dc * dc
+    if D >= 1.0:
+        return
+    pl = P_lith[i] if have_pl else 0.0
+    s = sigma_eff[i]
+    smax = max_principal3(s[0, 0] - pl, s[1, 1] - pl, s[2, 2] - pl,
+                          0.5 * (s[0, 1] + s[1, 0]), 0.5 * (s[0, 2] + s[2, 0]),
+                          0.5 * (s[1, 2] + s[2, 1]))
+    if smax <= 0.0:
+        return
+    eps = smax / ((1.0 - D) * E)
+    strain[i] = eps
+    ncur = _count_below(flaw_eps, lo, hi, eps)
+    if ncur > n_active[i]:
+        n_active[i] = ncur
+    if ncur == 0:
+        return
+    if n_active[i] != na0:
+        cap3 = _cap_cube(n_active[i], ntot)
+    if dc >= cap3:
+        return
+    cl = math.sqrt(cs[i] * cs[i] + 4.0 * mu_mat[k] / (3.0 * rho[i]))
+    g = ncur ** (1.0 / 3.0) if growth_code == 0 else float(ncur)
+    ddcube[i] = g * cg_factor * cl / (rs_factor * h[i])
+
+
 @njit(cache=True, parallel=True)
 def damage_rates(sigma_eff, P_lith, dcube, mat, E_mat, mu_mat, cs, rho, h,
                  flaw_start, flaw_eps, n_active, growth_code, rs_factor, cg_factor,
-                 ddcube, strain, keep_past_cap=False):
+                 ddcube, strain, keep_past_cap=False, idx=None):
     """d(D^(1/3))/dt (s^-1) into ``ddcube``, local strain into ``strain``; updates ``n_active``.
 
     sigma_eff (N,3,3) dyn/cm^2 (tension positive); P_lith (N,) dyn/cm^2 overburden (>= 0, size 0 =
@@ -282,50 +327,17 @@ def damage_rates(sigma_eff, P_lith, dcube, mat, E_mat, mu_mat, cs, rho, h,
     h cm; flaw CSR; growth_code 0 = cbrt, 1 = linear; rs_factor = R_s / h; cg_factor = c_g / c_l.
     keep_past_cap : cap rule "clamp" (module docstring): a particle past its cap (a predicted state;
     the clamp after each step leaves D^(1/3) at most at the cap) keeps its ``ddcube`` and ``strain``.
+    idx : int64 indices of the particles to compute (None: all; the block scheme's active ones).
     """
-    n = rho.shape[0]
     have_pl = P_lith.shape[0] > 0
-    for i in prange(n):
-        k = mat[i]
-        E = E_mat[k]
-        lo = flaw_start[i]
-        hi = flaw_start[i + 1]
-        ntot = hi - lo
-        if E <= 0.0 or ntot == 0:
-            ddcube[i] = 0.0
-            strain[i] = 0.0
-            continue
-        dc = dcube[i]
-        na0 = n_active[i]
-        cap3 = _cap_cube(na0, ntot)
-        if keep_past_cap and dc > cap3:
-            continue
-        ddcube[i] = 0.0
-        strain[i] = 0.0
-        D = dc * dc * dc
-        if D >= 1.0:
-            continue
-        pl = P_lith[i] if have_pl else 0.0
-        s = sigma_eff[i]
-        smax = max_principal3(s[0, 0] - pl, s[1, 1] - pl, s[2, 2] - pl,
-                              0.5 * (s[0, 1] + s[1, 0]), 0.5 * (s[0, 2] + s[2, 0]),
-                              0.5 * (s[1, 2] + s[2, 1]))
-        if smax <= 0.0:
-            continue
-        eps = smax / ((1.0 - D) * E)
-        strain[i] = eps
-        ncur = _count_below(flaw_eps, lo, hi, eps)
-        if ncur > n_active[i]:
-            n_active[i] = ncur
-        if ncur == 0:
-            continue
-        if n_active[i] != na0:
-            cap3 = _cap_cube(n_active[i], ntot)
-        if dc >= cap3:
-            continue
-        cl = math.sqrt(cs[i] * cs[i] + 4.0 * mu_mat[k] / (3.0 * rho[i]))
-        g = ncur ** (1.0 / 3.0) if growth_code == 0 else float(ncur)
-        ddcube[i] = g * cg_factor * cl / (rs_factor * h[i])
+    if idx is None:
+        for i in prange(rho.shape[0]):
+            _damage_rate_one(i, sigma_eff, P_lith, have_pl, dcube, mat, E_mat, mu_mat, cs, rho, h, flaw_start,
+                             flaw_eps, n_active, growth_code, rs_factor, cg_factor, ddcube, strain, keep_past_cap)
+    else:
+        for q in prange(idx.shape[0]):
+            _damage_rate_one(idx[q], sigma_eff, P_lith, have_pl, dcube, mat, E_mat, mu_mat, cs, rho, h, flaw_start,
+                             flaw_eps, n_active, growth_code, rs_factor, cg_factor, ddcube, strain, keep_past_cap)
 
 
 @njit(cache=True, parallel=True)
