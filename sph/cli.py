@@ -8,6 +8,7 @@
                [--shattered]               a pre-shattered target, D = 1 from the start (sph.setup.impact; also qdstar)
                [--eos murnaghan]           Tillotson's cold curve without its thermal pressure (sph.physics.eos; also qdstar)
                [--yield-return ba94]       Benz & Asphaug 1994's von Mises factor (sph.physics.strength; also qdstar)
+               [--scheme block]            a power-of-two time step per particle (sph.core.block_steps; also qdstar)
     sph qdstar --material basalt --velocity 3km/s --radius 3m --angle 45 --n-target 5000 -o qd.nc
     sph campaign examples/campaign_demo.toml -o results.nc [--scheduler tcp://host:8786] [--dry-run]
     sph reaccumulate RUN_OR_SNAPSHOT -o out.nc --time 1day            the N-body phase of a finished run
@@ -300,6 +301,10 @@ def _scene_args(p):
                    help="return of a stress past the von Mises surface: radial (the default: onto the surface) "
                         "or ba94 (Benz & Asphaug 1994's factor Y^2/(3 J2), below it: an ablation); "
                         "sph.physics.strength")
+    p.add_argument("--scheme", default=None, metavar="{midpoint,leapfrog,block}",
+                   help="time integration: midpoint (the default, a global step), leapfrog (one evaluation per "
+                        "step) or block (the midpoint rule with a power-of-two step per particle: 1.9-3.6x "
+                        "faster in the strength regime, not in the gravity regime; docs/method.md#time)")
     p.add_argument("--shattered", action="store_true",
                    help="the target starts fully damaged (D = 1, every flaw active): cohesionless rubble with no "
                         "shear or tensile strength; sph.setup.impact")
@@ -307,7 +312,7 @@ def _scene_args(p):
 
 #: the solver options set by a flag of impact/qdstar whose value check_options checks; with --shattered
 #: they change the outcome, so they enter the fingerprint of qdstar's run files
-_CHECKED_FLAGS = ("growth_law", "remnant_seed", "eos", "yield_return")
+_CHECKED_FLAGS = ("growth_law", "remnant_seed", "eos", "yield_return", "scheme")
 _SCENE_FLAGS = _CHECKED_FLAGS + ("shattered",)
 
 

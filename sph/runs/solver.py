@@ -98,7 +98,7 @@ EARLIER_DEFAULTS = {"rho_limit": 0.0, "clamp_negative_energy": False, "remnant_s
 #: solver keys added after results files had been committed, whose default is what those files were
 #: made with: a campaign's fingerprint leaves such a key out when it has its default value, so a
 #: campaign file that sets it to the default keeps the fingerprint of one that does not
-ADDED_KEYS = ("growth_law", "eos", "yield_return")
+ADDED_KEYS = ("growth_law", "eos", "yield_return", "scheme", "block_levels", "small_h_reach")
 #: every solver key of ``ImpactSpec.options`` with its default in an impact run
 SOLVER_OPTIONS = {**{k: v for k, v in asdict(IMPACT_SOLVER).items() if k not in ("artificial_stress", "dp")},
                   **IMPACT_ONLY}

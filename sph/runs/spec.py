@@ -257,13 +257,14 @@ class ImpactSpec:
 _CHOICES = {"damage_cap": ("sph.physics.fracture.damage", "CAP_RULES"),
             "remnant_seed": ("sph.analysis.aggregates", "SEED_RULES"),
             "eos": ("sph.physics.eos", "TABLE_EOS"),
-            "yield_return": ("sph.physics.strength", "YIELD_RETURNS")}
+            "yield_return": ("sph.physics.strength", "YIELD_RETURNS"),
+            "scheme": ("sph.core.options", "SCHEMES")}
 
 
 def check_options(options) -> None:
     """The options checked before any work (the others are checked when the run is built):
     ``growth_law`` (``sph.physics.fracture.damage.FractureParams``), the keys of :data:`_CHOICES`
-    (``damage_cap``, ``remnant_seed``, ``eos``, ``yield_return``: one of the values their module
+    (``damage_cap``, ``remnant_seed``, ``eos``, ``yield_return``, ``scheme``: one of the values their module
     lists) and ``shattered`` (true or false, ``sph.setup.impact.build_impact``)."""
     opts = dict(options or ())
     if "growth_law" in opts:

@@ -19,6 +19,7 @@ from sph.core.options import SolverOptions
 from sph.core.simulation import Simulation
 from sph.setup.testproblems import sedov_particles, sedov_shock_radius, sedov_xi0, sod_l1, sod_particles
 
+from _option_helpers import check_cli_flag, check_scene_key_fingerprint
 from _solids_helpers import single_thread
 
 
@@ -222,3 +223,11 @@ def test_bad_block_options_are_refused():
     p, mats = sod_particles(20)
     with pytest.raises(ValueError, match="symmetric=True is not allowed with scheme='block'"):
         Integrator(p, mats, scheme="block", symmetric=True)
+
+
+def test_campaign_key_and_cli_flag(tmp_path):
+    """``[scene] scheme = "block"`` gives campaign runs of their own (the default keeps the
+    fingerprint of the committed runs); ``--scheme`` of impact/qdstar reaches the spec and a bad
+    value is one error line."""
+    check_scene_key_fingerprint("scheme", "midpoint", "block", "rk4")
+    check_cli_flag(tmp_path, "scheme", "block", "rk4", "midpoint, leapfrog, block")
