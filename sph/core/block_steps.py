@@ -298,13 +298,6 @@ def needed_particles(order, start, nb, idx, stamp, mark, out):
     return n
 
 
-@njit(cache=True)
-def _merge_limit(out, lim):
-    for i in range(out.shape[0]):
-        if lim[i] < out[i]:
-            out[i] = lim[i]
-
-
 class BlockStepper:
     """The block scheme of one :class:`sph.core.integrate.Integrator` (scheme="block").
 
@@ -359,7 +352,7 @@ class BlockStepper:
         for mod, _ in integ._dt_names:
             if hasattr(mod, "particle_max_dt"):
                 mod.particle_max_dt(p, self._lim)
-                _merge_limit(out, self._lim)
+                np.minimum(out, self._lim, out=out)
             else:
                 cap = min(cap, float(mod.max_dt(p)))
         if cap < math.inf:

@@ -7,7 +7,10 @@ keeps its shock radius and energy within the global scheme's bounds, with fewer 
 momentum to a stated bound (a block scheme does not conserve it to round-off); the Sod tube's L1
 error equals the global scheme's to 2 %; a strength-regime impact gives the global scheme's
 largest remnant within 0.01; a checkpoint restart repeats the run bit for bit; the bin rules
-(nesting, limiter, wake-up) on hand-made states; bad options are refused.
+(nesting, limiter and wake-up on neighbours within the support) on hand-made states; lists built
+with the small particles' h raised (``small_h_reach``) miss no pair, are rebuilt less often and
+change the state by round-off only; the campaign key and the ``--scheme`` flag; bad options are
+refused.
 """
 import numpy as np
 import pytest
@@ -117,8 +120,8 @@ def test_sod_tube_with_six_levels():
 @pytest.mark.parametrize("levels", [6])
 def test_strength_regime_impact_keeps_the_largest_remnant(levels):
     """3 m basalt target, 5 km/s head-on at Q = 2.7e6 erg/g (near Q_D*: the projectile's particles
-    hold the global step), 2000 target particles: measured f = 0.8074 (midpoint) and 0.8004
-    (block, six levels), 2340 steps against 300 blocks."""
+    hold the global step), 2000 target particles: measured f = 0.8074 (midpoint) and 0.8079
+    (block, six levels), 2340 steps against 173 blocks, 20.1 s against 10.4 s."""
     from sph.runs.solver import simulate
     from sph.runs.spec import ImpactSpec
 
