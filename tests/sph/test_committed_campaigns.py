@@ -27,6 +27,7 @@ CAMPAIGNS = {  # data folder -> the campaign file that wrote it
     "cap_rule": "reproduction_cap_rule.toml",
     "growth_law_cbrt": "growth_law_strength_cbrt.toml",
     "growth_law_linear": "growth_law_strength_linear.toml",
+    "paper_resolution_block": "paper_resolution_block_check.toml",
 }
 
 
