@@ -699,6 +699,12 @@ COST_STEPS = {"strength": {"steps": 1160.0, "speed": 1.63, "qdstar": -0.30},
 COST_N_REF = 1.0e4
 COST_V_REF = 3.0e5  # cm/s
 COST_Q_REF = 1.0e7  # erg/g
+#: wall time of a run with scheme="block" over the same run with the global step, per regime:
+#: strength 0.20 (the 3 m, 5 km/s, head-on group at 42,000 + 800 particles run with both schemes,
+#: 1692 s against 8284 s for 6 runs each, data/reproduction/paper_resolution_block/ and
+#: paper_resolution/; a test recomputes it), gravity 1.15 (the median over the five 10-100 km
+#: scenes of benchmarks/results/sph_speed_block_scheme.md at 5000 particles: no gain there)
+COST_BLOCK_WALL = {"strength": 0.20, "gravity": 1.15}
 #: runs per Q_D* group expected: mean of the seven distinct groups of benchmarks/results/sph_demo.md
 #: and sph_qdstar_*.md (4, 4, 6, 6, 4, 5, 6); at least 3, at most [driver] max_runs
 COST_RUNS_PER_GROUP = 5
@@ -733,7 +739,11 @@ def run_cost(spec: ImpactSpec) -> dict:
     steps = (law["steps"] * (spec.n_target / COST_N_REF) ** (1.0 / 3.0) * (spec.velocity / COST_V_REF) ** law["speed"]
              * (step_guess_qdstar(spec.material, spec.velocity, spec.target_radius, spec.angle) / COST_Q_REF)
              ** law["qdstar"])
-    return {"regime": regime, "steps": steps, "seconds": spec.n_target * steps / COST_RATE}
+    seconds = spec.n_target * steps / COST_RATE
+    block = dict(spec.options).get("scheme") == "block"
+    if block:
+        seconds *= COST_BLOCK_WALL[regime]
+    return {"regime": regime, "steps": steps, "seconds": seconds, "block": block}
 
 
 def estimate_cost(campaign: Campaign, progress: list[dict] | None = None) -> dict:
@@ -859,7 +869,9 @@ def dry_run(campaign: Campaign, *, scheduler: str | None = None, executor: str =
         steps = f"{lo['steps']:.0f}" if lo is hi else f"{lo['steps']:.0f} to {hi['steps']:.0f}"
         secs = (_hours(lo["seconds"] / 3600.0) if lo is hi else
                 f"{_hours(lo['seconds'] / 3600.0)} to {_hours(hi['seconds'] / 3600.0)}")
-        lines.append(f"  per run, {n} target particles, {regime} regime: {steps} steps, {secs} on one core")
+        note = (f" (block scheme: the steps of the global step, {COST_BLOCK_WALL[regime]:g} x its time)"
+                if any(c["block"] for c in cs) else "")
+        lines.append(f"  per run, {n} target particles, {regime} regime: {steps} steps, {secs} on one core{note}")
     if campaign.mode == "explicit":
         lines.append(f"  core-hours: {ch['expected']:.3g}")
     else:

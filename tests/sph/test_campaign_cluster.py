@@ -283,6 +283,25 @@ def test_cost_scales_with_runs_and_particles():
     assert big["core_hours"]["expected"] == pytest.approx(16 * cost["core_hours"]["expected"], rel=1e-12)
 
 
+def test_block_scheme_factor_is_the_measured_one_and_scales_the_estimate():
+    """COST_BLOCK_WALL["strength"] is the wall-time ratio of the committed 3 m, 5 km/s, head-on group at
+    42,000 + 800 particles run with both schemes (within 5 %), and a campaign with scheme = "block"
+    gets that factor on its strength-regime runs."""
+    root = Path(__file__).resolve().parents[2] / "data" / "reproduction"
+    walls = []
+    for folder in ("paper_resolution", "paper_resolution_block"):
+        files = sorted((root / folder / "runs").glob("basalt-basalt_v500000_R300_a0_*_N42000_s1.nc"))
+        assert len(files) >= 5
+        walls.append(sum(xr.open_dataset(f)["wall_time"].values.item() for f in files))
+    assert cmod.COST_BLOCK_WALL["strength"] == pytest.approx(walls[1] / walls[0], rel=0.05)
+    doc = tomllib.loads((Path(__file__).resolve().parents[2] / "examples" / "paper_resolution_block_check.toml").read_text())
+    block = estimate_cost(parse_campaign(doc, source="b"))
+    doc["scene"].pop("scheme")
+    glob_ = estimate_cost(parse_campaign(doc, source="g"))
+    assert block["core_hours"]["expected"] == pytest.approx(
+        cmod.COST_BLOCK_WALL["strength"] * glob_["core_hours"]["expected"], rel=1e-12)
+
+
 def test_dry_run_warns_when_a_run_outlasts_the_walltime():
     text = dry_run(parse((BASE + SLURM).replace("n_target = 1000", "n_target = 400000")
                          .replace('"2-00:00:00"', '"00:30:00"')))
