@@ -440,7 +440,8 @@ def _impact(args) -> int:
         print(f"{rec['run_id']}: R = {_m(rec['target_radius'])}, Q = {rec['Q']:.4g} erg/g, M_lr/M_t = "
               f"{rec['largest_remnant_mass'] / rec['target_mass']:.4g}, M_lif/M_t = "
               f"{rec['largest_intact_fragment_mass'] / rec['target_mass']:.4g}, v_lr = "
-              f"{rec['largest_remnant_speed'] / 1e2:.4g} m/s, {rec['n_steps']} steps to t = {rec['end_time']:.4g} s "
+              f"{rec['largest_remnant_speed'] / 1e2:.4g} m/s, {rec['n_steps']} "
+              f"{'blocks' if args.scheme == 'block' else 'steps'} to t = {rec['end_time']:.4g} s "
               f"({rec['end_reason']}), wall {rec['wall_time']:.3g} s")
         if ds is not None:
             print(f"after {rec['reaccumulation_time']:.4g} s of reaccumulation: M_lr/M_t = "
