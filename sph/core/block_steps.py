@@ -26,7 +26,7 @@ Bin of a particle at its start (Saitoh & Makino 2009, ApJ 697, L99, for the limi
 
     k_i = the smallest k with Delta_top / 2^k <= dt_i   (dt_i: its own limits, see below)
     k_i >= k_prev - 1                                   (the step grows at most 2x per step)
-    k_i >= max_j k_j - 1 over its neighbours j           (limiter: at most 2x a neighbour's step)
+    k_i >= max_j k_j - 1 over j with r_ij < h_i + h_j    (limiter: at most 2x a neighbour's step)
     T a multiple of 2^-k_i Delta_top                      (the bins nest)
 
 dt_i is the minimum of the integrator's three limits of particle i (Courant with its own
@@ -49,8 +49,9 @@ and a restart from a checkpoint recomputes the bins (exact restarts, nothing per
 
 With ``levels = 1`` every particle is in bin 0 and a block is one step of the global midpoint
 scheme: the same arithmetic (y0 + dt/2 f0, y0 + dt fh; tick counts are powers of two, so the
-fractions are exact) - bit for bit equal to scheme="midpoint" with the gather pair loop
-(``tests/sph/test_block_steps.py``).  The modules' projections (von Mises return, damage cap) run
+fractions are exact) - bit for bit equal to scheme="midpoint" with the gather pair loop and
+``small_h_reach = 0`` (``tests/sph/test_block_steps.py``; with the block scheme's default wider
+lists for small particles, ``sph.core.integrate``, equal to round-off).  The modules' projections (von Mises return, damage cap) run
 after every event at which some step ends, on every particle: an inactive particle's predicted
 state is projected too, which changes only what its neighbours see, as its y0 is kept.
 """
