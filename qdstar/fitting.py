@@ -318,11 +318,14 @@ def fit_threshold_law(radius, qbar, *, rho: float, sigma=None, sigma_is_ln: bool
     res = _solve(lnr, lny, rho, sig, _start(lnr, lny, rho, sig))
     theta = res.x
     if not (np.all(np.isfinite(theta)) and abs(theta[0]) < 700.0 and abs(theta[1]) < 700.0):
-        # exp() of the coefficients would overflow: one of the two terms is not constrained
-        raise ValueError(
-            f"Eq. 6 fit ran away (ln Q0 = {theta[0]:.3g}, ln B = {theta[1]:.3g}, a = {theta[2]:.3g}, "
-            f"b = {theta[3]:.3g}): the thresholds at radius={np.round(r, 3).tolist()} cm do not constrain "
-            "both the strength and the gravity term (radii on both sides of the minimum are needed)")
+        # exp() of the coefficients would overflow: one of the two terms is not constrained, as when
+        # the best fit is one branch (_check_two_branches), and the same power law is what they give
+        k, k_sig, _ = fit_power_law(r, y, sig)
+        raise OneBranchError(
+            f"Eq. 6 is not constrained: the fit ran away (ln Q0 = {theta[0]:.3g}, ln B = {theta[1]:.3g}, "
+            f"a = {theta[2]:.3g}, b = {theta[3]:.3g}) on the thresholds at radius={np.round(r, 3).tolist()} cm. "
+            f"One power law Q ~ R^k fits them with k = {k:.3f} +- {k_sig:.3f}; "
+            "radii on both sides of the minimum are needed", k, k_sig)
     n = r.size
     dof = n - 4
     chi2 = float(np.sum(res.fun**2))

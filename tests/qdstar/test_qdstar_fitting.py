@@ -88,13 +88,18 @@ def test_bad_input(kw, match):
 def test_unconstrained_strength_term_is_a_clear_error():
     """Only one strength-regime radius (3 cm) and a low value at 1 km: the least-squares solution
     sends ln Q0 -> +inf, a -> -inf (the strength term becomes a step at 3 cm).  That must be a
-    ValueError naming the radii, not an OverflowError from exp().  The values are one draw of
+    ValueError naming the radii, not an OverflowError from exp(); like a one-branch fit it is a
+    OneBranchError with the slope of one power law through the points.  The values are one draw of
     Table III's basalt 3 km/s law x exp(0.4 N(0,1)) (seed 0, 14th draw); rounded to 4 digits
     the same data happen to converge, so they are given in full."""
+    from qdstar.fitting import OneBranchError, fit_power_law
+
     r = np.array([3.0, 1e5, 3e5, 3e6, 1e7])
     q = np.array([20789468.370525833, 10458712.948569447, 39105774.02272187, 672194983.9522468, 1110985892.833677])
-    with pytest.raises(ValueError, match="ran away.*radius="):
+    with pytest.raises(OneBranchError, match="not constrained: the fit ran away.*radius=") as exc:
         fit_threshold_law(r, q, rho=2.7)
+    k, k_sig, _ = fit_power_law(r, q, None)
+    assert exc.value.k == pytest.approx(k) and exc.value.k_sigma == pytest.approx(k_sig) and exc.value.k_sigma > 0
 
 
 @pytest.mark.parametrize("radii,side", [((1e5, 3e5, 1e6, 3e6, 1e7), "rise"), ((3.0, 30.0, 300.0, 3e3, 1e4), "fall")])
