@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from qdstar.atomic import write_figure
+from qdstar.plots import radius_label
 from qdstar.tables import material as _material
 from qdstar.units import parse_quantity
 
@@ -83,7 +84,7 @@ def run(radius: float, angle: float, Q: float, n_target: int, crossings: list[fl
             "load": list(os.getloadavg())}
 
 
-def summary(rep: dict) -> str:
+def summary(rep: dict, figure_name: str = FIGURE.name) -> str:
     R, rows = rep["radius"], rep["rows"]
     v = rep.get("velocity", 3.0e5)
     opts = rep.get("options", {})
@@ -108,7 +109,7 @@ def summary(rep: dict) -> str:
                  f"{r['v_lr'] / 100:.3g} | {r['mean_damage']:.3f} | {r['wall']:.0f} |")
     f = np.array([r["f"] for r in rows])
     L += ["", f"f changes by {f[-1] - f[0]:+.3f} between {rows[0]['crossings']:g} and {rows[-1]['crossings']:g} "
-          f"crossings ({(f[-1] / f[0] - 1) * 100:+.1f} %).", "", f"![f against analysis time]({FIGURE.name})", ""]
+          f"crossings ({(f[-1] / f[0] - 1) * 100:+.1f} %).", "", f"![f against analysis time]({figure_name})", ""]
     return "\n".join(L)
 
 
@@ -162,16 +163,13 @@ def main(argv=None) -> int:
     out, summ, fig = (OUT.with_name(OUT.stem + tag + OUT.suffix), SUMMARY.with_name(SUMMARY.stem + tag + SUMMARY.suffix),
                       FIGURE.with_name(FIGURE.stem + tag + FIGURE.suffix))
     figure(rep, fig)
-    publish(rep, out, summ, lambda r: summary(r).replace(f"]({FIGURE.name})", f"]({fig.name})"))
+    publish(rep, out, summ, lambda r: summary(r, fig.name))
     return 0
 
 
 def _length(cm: float) -> str:
-    """A radius for names and text: 3cm, 3m, 10km."""
-    for unit, scale in (("km", 1e5), ("m", 1e2), ("cm", 1.0)):
-        if cm >= scale:
-            return f"{cm / scale:g}{unit}"
-    return f"{cm:g}cm"
+    """A radius for names and the command line: 3cm, 3m, 10km."""
+    return radius_label(cm).replace(" ", "")
 
 
 if __name__ == "__main__":

@@ -303,8 +303,9 @@ def _scene_args(p):
                         "sph.physics.strength")
     p.add_argument("--scheme", default=None, metavar="{midpoint,leapfrog,block}",
                    help="time integration: midpoint (the default, a global step), leapfrog (one evaluation per "
-                        "step) or block (the midpoint rule with a power-of-two step per particle: 1.9-3.6x "
-                        "faster in the strength regime, not in the gravity regime; docs/method.md#time)")
+                        "step) or block (the midpoint rule with a power-of-two step per particle: 1.5-4.1x "
+                        "faster in the strength regime at 5000 particles, 4.9x on a 42,000-particle Q_D* group, "
+                        "not faster in the gravity regime; docs/method.md#time)")
     p.add_argument("--shattered", action="store_true",
                    help="the target starts fully damaged (D = 1, every flaw active): cohesionless rubble with no "
                         "shear or tensile strength; sph.setup.impact")

@@ -76,16 +76,13 @@ _IDLE, _MIDDLE, _END, _WOKEN = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def _roles(T, t0, length, phase, woken, role, tau, half):
-    """Each particle's role at event tick T (_IDLE, _MIDDLE, _END, _WOKEN), its time since its
-    start in ticks (tau, float) and which slope predicts it (half: 1 = fh, 0 = f0).
+def _roles(T, t0, length, phase, woken, role):
+    """Each particle's role at event tick T (_IDLE, _MIDDLE, _END, _WOKEN).
     Returns (number at their middle, number whose step ends: end or woken)."""
     n_mid = 0
     n_end = 0
     for i in range(t0.shape[0]):
         d = T - t0[i]
-        tau[i] = float(d)
-        half[i] = phase[i]
         if phase[i] == 1 and d == length[i]:
             role[i] = _END
             n_end += 1
@@ -101,9 +98,10 @@ def _roles(T, t0, length, phase, woken, role, tau, half):
 
 
 @njit(cache=True)
-def _predict(ys, y0s, f0s, fhs, tau, half, tick):
-    """ys[q] = y0s[q] + (tau_i tick) f_i for every field (f = fhs if half_i else f0s)."""
-    n = tau.shape[0]
+def _predict(ys, y0s, f0s, fhs, T, t0, phase, tick):
+    """ys[q] = y0s[q] + ((T - t0_i) tick) f_i for every field, f = fhs past the particle's middle
+    (phase 1), else f0s."""
+    n = t0.shape[0]
     for q in range(len(ys)):
         y = ys[q]
         y0 = y0s[q]
@@ -111,9 +109,9 @@ def _predict(ys, y0s, f0s, fhs, tau, half, tick):
         ah = fhs[q]
         nc = y.shape[0] // n
         for i in range(n):
-            a = tau[i] * tick
+            a = float(T - t0[i]) * tick
             base = i * nc
-            if half[i]:
+            if phase[i]:
                 for c in range(nc):
                     y[base + c] = y0[base + c] + a * ah[base + c]
             else:
@@ -122,10 +120,15 @@ def _predict(ys, y0s, f0s, fhs, tau, half, tick):
 
 
 @njit(cache=True)
-def _store(ys, y0s, rates, f0s, fhs, role, starting):
+def _store(ys, y0s, rates, f0s, fhs, role, phase, all_start):
     """After the evaluation: f0 <- rates and y0 <- y of the particles starting a step (role END or
-    WOKEN, or every particle when ``starting`` is 2), fh <- rates of those at their middle."""
+    WOKEN, or every particle with ``all_start``), fh <- rates of those at their middle, whose
+    phase becomes 1 (past the middle)."""
     n = role.shape[0]
+    if not all_start:
+        for i in range(n):
+            if role[i] == _MIDDLE:
+                phase[i] = 1
     for q in range(len(ys)):
         y = ys[q]
         y0 = y0s[q]
@@ -135,7 +138,7 @@ def _store(ys, y0s, rates, f0s, fhs, role, starting):
         nc = y.shape[0] // n
         for i in range(n):
             base = i * nc
-            if starting == 2 or role[i] >= _END:
+            if all_start or role[i] >= _END:
                 for c in range(nc):
                     a0[base + c] = r[base + c]
                     y0[base + c] = y[base + c]
@@ -162,9 +165,8 @@ def _mark_active(role, active, idx):
 @njit(cache=True)
 def _own_bins(T, dt_own, dt_top, role, all_start, bins, length, t0, phase, woken):
     """Bin of every particle starting a step at tick T from its own limit, the growth rule and
-    the nesting rule; returns the deepest bin needed (MAX_BIN + 1 if one is beyond MAX_BIN)."""
+    the nesting rule (MAX_BIN + 1 where one beyond MAX_BIN would be needed)."""
     tick = dt_top / TICKS_PER_BLOCK
-    deepest = 0
     for i in range(dt_own.shape[0]):
         if not (all_start or role[i] >= _END):
             continue
@@ -181,8 +183,6 @@ def _own_bins(T, dt_own, dt_top, role, all_start, bins, length, t0, phase, woken
         t0[i] = T
         phase[i] = 0
         woken[i] = 0
-        deepest = max(deepest, k)
-    return deepest
 
 
 @njit(cache=True, inline="always")
@@ -253,13 +253,6 @@ def _next_event(t0, length, phase, woken):
 
 
 @njit(cache=True)
-def _after_middle(role, phase):
-    for i in range(role.shape[0]):
-        if role[i] == _MIDDLE:
-            phase[i] = 1
-
-
-@njit(cache=True)
 def sub_lists(order, start, nb, active, s_order, s_start, s_nb):
     """The CSR lists (order, start, nb) of the particles with active_i = 1, copied into s_order,
     s_start, s_nb (capacity: the full lists'); returns their number."""
@@ -318,8 +311,6 @@ class BlockStepper:
         self.phase = np.zeros(n, np.uint8)
         self.woken = np.zeros(n, np.int64)    # tick of a wake-up (0: none)
         self.role = np.zeros(n, np.uint8)
-        self.half = np.zeros(n, np.uint8)
-        self.tau = np.zeros(n)
         self.dt_own = np.zeros(n)
         self._lim = np.zeros(n)
         self.active = integrator._active_mask
@@ -361,18 +352,19 @@ class BlockStepper:
         return out
 
     def _evaluate(self, t, all_active):
+        """Evaluate every particle, or those with a role at this event; returns those evaluated
+        (None: all)."""
         integ = self.integ
-        integ._block_all = all_active
         if all_active:
-            n_act = self.active.shape[0]
-            integ.rate_subset = None
+            subset = None
+            self.particle_evaluations += self.active.shape[0]
         else:
-            n_act = int(_mark_active(self.role, self.active, self._idx))
-            integ.rate_subset = self._idx[:n_act]
-        self._n_act = n_act
+            subset = self._idx[:int(_mark_active(self.role, self.active, self._idx))]
+            self.particle_evaluations += subset.shape[0]
+        integ.rate_subset = subset
         integ.evaluate(t)
         integ.rate_subset = None
-        self.particle_evaluations += n_act
+        return subset
 
     def step(self, t: float, t_end: float) -> float:
         """One block from the synchronised time t (s); returns its length Delta_top (s)."""
@@ -397,23 +389,20 @@ class BlockStepper:
         # the block in steps of its smallest own step: what cadences counted in steps follow
         integ.last_substeps = max(1, int(dt_top / dt_min))
         tick = dt_top / float(TICKS_PER_BLOCK)
-        _store(ys, y0s, rates, f0s, fhs, self.role, 2)
+        _store(ys, y0s, rates, f0s, fhs, self.role, self.phase, True)
         T = np.int64(0)
         self.woken[:] = 0
-        deepest = _own_bins(T, own, dt_top, self.role, True, self.bins, self.length, self.t0, self.phase,
-                            self.woken)
+        _own_bins(T, own, dt_top, self.role, True, self.bins, self.length, self.t0, self.phase, self.woken)
         order, start, nb = integ._last_lists
         for _ in range(self.levels + 1):
             if not _limit_bins(order, start, nb, p.x, p.h, T, self.role, True, self.bins, self.length):
                 break
-        deepest = max(deepest, int(self.bins.max()))
-        self._check_depth(deepest, t)
-        self.deepest_bin = deepest
+        self.deepest_bin = self._check_depth(t)
         self.n_blocks += 1
         while True:
             T = _next_event(self.t0, self.length, self.phase, self.woken)
-            n_mid, n_end = _roles(T, self.t0, self.length, self.phase, self.woken, self.role, self.tau, self.half)
-            _predict(ys, y0s, f0s, fhs, self.tau, self.half, tick)
+            n_mid, n_end = _roles(T, self.t0, self.length, self.phase, self.woken, self.role)
+            _predict(ys, y0s, f0s, fhs, T, self.t0, self.phase, tick)
             integ._after_update()
             t_ev = t + dt_top if T == TICKS_PER_BLOCK else t + float(T) * tick
             self.n_events += 1
@@ -421,21 +410,20 @@ class BlockStepper:
                 integ.end_of_step(t_ev, float(T) * tick)
             if T == TICKS_PER_BLOCK:
                 break
-            self._evaluate(t_ev, False)
-            _store(ys, y0s, rates, f0s, fhs, self.role, 0)
-            _after_middle(self.role, self.phase)
+            subset = self._evaluate(t_ev, False)
+            _store(ys, y0s, rates, f0s, fhs, self.role, self.phase, False)
             if n_end:
-                own = self.own_timesteps(self._idx[:self._n_act])
-                d = _own_bins(T, own, dt_top, self.role, False, self.bins, self.length, self.t0, self.phase,
-                              self.woken)
+                own = self.own_timesteps(subset)
+                _own_bins(T, own, dt_top, self.role, False, self.bins, self.length, self.t0, self.phase, self.woken)
                 order, start, nb = integ._last_lists
                 _limit_bins(order, start, nb, p.x, p.h, T, self.role, False, self.bins, self.length)
-                self._check_depth(max(d, int(self.bins.max())), t_ev)
-                self.deepest_bin = max(self.deepest_bin, int(self.bins.max()))
+                self.deepest_bin = max(self.deepest_bin, self._check_depth(t_ev))
                 self.n_woken += int(_wake(order, start, nb, p.x, p.h, T, self.role, self.bins, self.t0, self.length, self.woken))
         return dt_top
 
-    @staticmethod
-    def _check_depth(deepest, t):
+    def _check_depth(self, t) -> int:
+        """The deepest bin now; an error if a particle needed one beyond MAX_BIN."""
+        deepest = int(self.bins.max())
         if deepest > MAX_BIN:
             raise NonFiniteError(-1, f"time step (a particle's own step fell below 2^-{MAX_BIN} of the block's)", t)
+        return deepest

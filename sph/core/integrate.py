@@ -684,7 +684,6 @@ class Integrator:
         self._need_mark = np.zeros(p.n, np.int64)     # event stamp of the particles whose EOS is needed
         self._need_idx = np.zeros(p.n, np.int64)
         self._stamp = 0
-        self._block_all = True
         self._sub = (np.zeros(p.n, np.int64), np.zeros(p.n + 1, np.int64), np.zeros(0, np.int32))
         self._last_lists = None
         self._blocks = BlockStepper(self, o.block_levels) if self.scheme == "block" else None
@@ -741,8 +740,8 @@ class Integrator:
                 _isolated_limits(nl.h_build, nl.skin, iso, dnn, float(nl.h_build.max()), self._lim)
             order, start = self._act[0], self._act[1]
         full_order, full_start, nb = order, start, nl.nb
-        eos_idx = self._act[2]
-        if self._blocks is not None and not self._block_all:
+        needed = None
+        if self.rate_subset is not None:
             # the active particles' lists, and the EOS of them and their neighbours only
             s_order, s_start, s_nb = self._sub
             if s_nb.shape[0] < nb.shape[0]:
@@ -753,23 +752,20 @@ class Integrator:
             self._stamp += 1
             nn = int(needed_particles(order, start, nb, self.rate_subset, self._stamp, self._need_mark,
                                       self._need_idx))
-            eos_idx = self._need_idx[:nn]
+            needed = self._need_idx[:nn]
         self._last_lists = (order, start, nb)
         if self.density == "summation":     # an isolated particle's own term depends on its h
             density_summation(nl.order, nl.start, nl.nb, p.x, p.m, p.h, p.dim, p.rho)
-        if eos_idx is not self._act[2]:
-            _eos_skip(eos_idx, eos_idx[:0], p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs,
+        if needed is not None:
+            _eos_skip(needed, needed[:0], p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs,
                       self._rho_e, self._u_e)
-            if self.skip_isolated:
-                zero_rates(self._act[3], p.drho, p.dv, p.du, self.maxmu,
-                           p.gradv if self.solid else p.gradv[:0])
         elif self.skip_isolated:
             _eos_skip(self._act[2], self._act[3], p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs,
                       self._rho_e, self._u_e)
-            zero_rates(self._act[3], p.drho, p.dv, p.du, self.maxmu,
-                           p.gradv if self.solid else p.gradv[:0])
         else:
             eos_all(p.rho, p.u, p.mat, self.kind, self.par, p.P, p.cs)
+        if self.skip_isolated:
+            zero_rates(self._act[3], p.drho, p.dv, p.du, self.maxmu, p.gradv if self.solid else p.gradv[:0])
         if self.solid:
             _sigma_from_p_s(p.P, p.S, p.sigma_eff)
         for mod in self.modules:

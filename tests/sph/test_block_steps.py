@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from sph.core.block_steps import (MAX_BIN, TICKS_PER_BLOCK, _END, _IDLE, _limit_bins, _next_event, _own_bins,
-                                  _roles, _wake)
+                                  _predict, _roles, _wake)
 from sph.core.integrate import Integrator
 from sph.core.options import SolverOptions
 from sph.core.simulation import Simulation
@@ -117,8 +117,7 @@ def test_sod_tube_with_six_levels():
         assert res[1] == pytest.approx(res[0], rel=0.02), res                         # measured 0.0174, 0.0068
 
 
-@pytest.mark.parametrize("levels", [6])
-def test_strength_regime_impact_keeps_the_largest_remnant(levels):
+def test_strength_regime_impact_keeps_the_largest_remnant():
     """3 m basalt target, 5 km/s head-on at Q = 2.7e6 erg/g (near Q_D*: the projectile's particles
     hold the global step), 2000 target particles: measured f = 0.8074 (midpoint) and 0.8079
     (block, six levels), 2340 steps against 173 blocks, 20.1 s against 10.4 s."""
@@ -126,7 +125,7 @@ def test_strength_regime_impact_keeps_the_largest_remnant(levels):
     from sph.runs.spec import ImpactSpec
 
     f = []
-    for opts in ((), (("scheme", "block"), ("block_levels", levels))):
+    for opts in ((), (("scheme", "block"), ("block_levels", 6))):
         spec = ImpactSpec.from_Q(2.7e6, material="basalt", velocity=5e5, target_radius=300.0, angle=0.0,
                                  n_target=2000, seed=1, options=(("threads", 1),) + opts)
         r = simulate(spec)
@@ -166,9 +165,9 @@ def test_bins_nest_limit_and_wake():
     t0 = np.zeros(n, np.int64)
     phase = np.zeros(n, np.uint8)
     woken = np.zeros(n, np.int64)
-    deepest = _own_bins(T, dt_own, dt_top, role, True, bins, length, t0, phase, woken)
+    _own_bins(T, dt_own, dt_top, role, True, bins, length, t0, phase, woken)
     # the smallest k with 2^-k <= dt_i
-    assert bins.tolist() == [0, 2, 3, 0] and deepest == 3
+    assert bins.tolist() == [0, 2, 3, 0]
     assert length.tolist() == [TICKS_PER_BLOCK, TICKS_PER_BLOCK >> 2, TICKS_PER_BLOCK >> 3, TICKS_PER_BLOCK]
     # limiter: particle 0's neighbour 2 is in bin 3, so 0 goes to bin 2; 3's neighbour 0 (now 2): bin 1;
     # particle 1 (bin 2) is in 0's list but beyond h_0 + h_1: a list entry, not a neighbour
@@ -212,10 +211,14 @@ def test_bins_nest_limit_and_wake():
     t0[1], phase[1] = Tw, 0         # particle 1's middle is at g too
     assert _next_event(t0, length, phase, woken) == g
     r = np.zeros(n, np.uint8)
-    tau = np.zeros(n)
-    half = np.zeros(n, np.uint8)
-    n_mid, n_end = _roles(np.int64(g), t0, length, phase, woken, r, tau, half)
-    assert r[0] == 3 and r[1] == 1 and (n_mid, n_end) == (1, 1) and tau[0] == float(g)
+    n_mid, n_end = _roles(np.int64(g), t0, length, phase, woken, r)
+    assert r[0] == 3 and r[1] == 1 and (n_mid, n_end) == (1, 1)
+    # the woken particle is predicted over its g ticks along fh (past its middle), particle 1 over
+    # g - Tw along f0 (before its middle: its predictor state)
+    y0, f0, fh, y = np.array([1.0, 2.0, 3.0, 4.0]), np.full(n, 5.0), np.full(n, 7.0), np.zeros(n)
+    tick = 1e-12
+    _predict((y,), (y0,), (f0,), (fh,), np.int64(g), t0, phase, tick)
+    assert y[0] == 1.0 + float(g) * tick * 7.0 and y[1] == 2.0 + float(g - Tw) * tick * 5.0
     assert MAX_BIN == 40
 
 
